@@ -9,35 +9,47 @@ L Lᵀ the pivot is L_kk², for L D Lᵀ it is D_kk.
 Backends (``BACKENDS``, in the order "auto" prefers them, the first one
 installed wins):
 
+``"pardiso"``
+    Intel MKL PARDISO (the ``mkl`` wheel, Intel Simplified Software License; a default
+    dependency on Linux and Windows x86-64), supernodal Cholesky with METIS nested
+    dissection, called through ctypes.  Fastest measured here.
 ``"cholmod"``
     CHOLMOD's supernodal Cholesky as bundled in the ``cvxopt`` wheel (GPL-3.0:
-    optional, never a required dependency).  Fastest measured here.
+    optional, never a required dependency).
 ``"feral"``
     the supernodal multifrontal LDLᵀ of ``feral-solver`` (pure Rust, MIT, wheels
-    for Linux, macOS and Windows), METIS ordering.
+    for Linux, macOS and Windows), METIS ordering: the fast path where MKL has no wheel.
 ``"superlu"``
     SciPy's SuperLU in symmetric mode with a minimum-degree ordering on K + Kᵀ;
     always there, slowest.
 
 ``FEMURBOOK_SOLVER`` (a name or "auto") chooses the default.
 
-Measured on the paper-scale femur (82,401 free DOF, 4.76 M non-zeros; 2-core
-x86-64, CPU seconds): one numeric factorisation takes 2.9 s with "cholmod" (METIS
-ordering; 4.9 s with its own AMD), 9.7–11 s with "feral" and 27 s with "superlu";
-one triangular solve 0.08 s, 0.2 s and 0.26 s.  See benchmarks/fe_core.py,
-benchmarks/scaling.py and benchmarks/peer_opensees.py.
+Measured on the paper-scale femur (82,401 free DOF, 4.76 M non-zeros, 46 M in the
+factor, 43.7 GFlop per factorisation; 2-core x86-64): one numeric factorisation takes
+2.0 s with "pardiso", 2.9 s with "cholmod" (METIS ordering; 4.9 s with its own AMD),
+9.7–11 s with "feral" and 27 s with "superlu"; one triangular solve 0.03–0.07 s,
+0.12 s, 0.2 s and 0.26 s.  See benchmarks/fe_core.py, benchmarks/scaling.py and
+benchmarks/peer_opensees.py.
 
-Re-sizing keeps the sparsity pattern, so for "cholmod" and "feral" the symbolic
-analysis (ordering, elimination tree, supernodes) is kept between calls with the
-same pattern (same ``indptr``/``indices``); only the numeric factorisation is
-repeated.  "cholmod" takes its METIS ordering from feral when feral is installed.
+Re-sizing keeps the sparsity pattern, so for "pardiso", "cholmod" and "feral" the
+symbolic analysis (ordering, elimination tree, supernodes) is kept between calls
+with the same pattern (same ``indptr``/``indices``); only the numeric
+factorisation is repeated.  "cholmod" takes its METIS ordering from feral when feral is installed.
 
 Optional (``reuse=True`` or ``FEMURBOOK_SOLVER_REUSE=1``): solve a re-sized matrix
 by conjugate gradients preconditioned with the previous factor, refactorising when
 the residual does not fall fast enough to reach ``PCG_TOL`` within ``PCG_MAX_ITER``
 iterations.  It is off by default: in the adaptation loop the sizes change too much
-between iterations (removals and regenerations change an area 10⁴-fold) and CG
-almost never converged in time, so it only added work.
+between iterations (removals change an area 10⁴-fold) and CG almost never converged
+in time, so it only added work.  Measured on the femur's own states (CHOLMOD factor
+of iteration i − 1 preconditioning K of iteration i, to a residual of 1e-11): 61
+iterations of CG from 61 to 62, where only 181 bars and 13 shells change, and more
+than 100 from 20 to 21, 30 to 31, 40 to 41 and 55 to 56 — each CG step costs a
+triangular solve, so a fresh factorisation (about 20 solves' worth) is cheaper.
+A preconditioner factored without the near-zero bars (a third of the work,
+1.0 s instead of 2.0) needs 88–98 CG iterations for the same residual: the
+near-zero bars are what keeps the lateral modes of thin trabeculae stiff.
 
 The object returned by ``factorize`` records how it solved in ``info``
 ("method": "factor" or "pcg", "iterations", "factor_time").
@@ -53,7 +65,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 #: Names of the backends this module knows, in the order "auto" prefers them.
-BACKENDS = ("cholmod", "feral", "superlu")
+BACKENDS = ("pardiso", "cholmod", "feral", "superlu")
 
 #: Preconditioned CG with the previous factor: stop at this relative residual ‖b − K x‖/‖b‖ …
 PCG_TOL = 1e-11
@@ -79,9 +91,15 @@ def _has_module(name: str) -> bool:
 _MODULES = {"cholmod": "cvxopt.cholmod", "feral": "feral", "superlu": "scipy.sparse.linalg"}
 
 
+def _installed(name: str) -> bool:
+    if name == "pardiso":
+        return _pardiso_available()
+    return _has_module(_MODULES[name])
+
+
 def available_backends() -> list[str]:
     """The backends that import on this machine, in order of preference."""
-    return [b for b in BACKENDS if _has_module(_MODULES[b])]
+    return [b for b in BACKENDS if _installed(b)]
 
 
 def default_backend() -> str:
@@ -91,7 +109,7 @@ def default_backend() -> str:
         return available_backends()[0]
     if name not in BACKENDS:
         raise ValueError(f"unknown solver backend {name!r} in FEMURBOOK_SOLVER; choose one of {BACKENDS} or 'auto'")
-    if not _has_module(_MODULES[name]):
+    if not _installed(name):
         warnings.warn(f"FEMURBOOK_SOLVER={name!r} is not installed here; using 'superlu'", RuntimeWarning, stacklevel=2)
         return "superlu"
     return name
@@ -320,7 +338,148 @@ def _metis_order(pattern: _Pattern):
         return None
 
 
-_ENGINES = {"cholmod": _CholmodEngine, "feral": _FeralEngine}
+def _find_mkl_rt():
+    """Path of MKL's single dynamic library (from the ``mkl`` wheel, a conda env or the system), or None."""
+    import ctypes.util
+    import glob
+    import sys
+
+    env = os.environ.get("FEMURBOOK_MKL_RT")
+    if env:
+        return env
+    names = ("libmkl_rt.so*", "libmkl_rt*.dylib", "mkl_rt*.dll")
+    for base in (sys.prefix, sys.base_prefix):
+        for sub in ("lib", "Library/bin", "bin"):
+            for pattern in names:
+                hits = sorted(glob.glob(os.path.join(base, sub, pattern)), key=len)
+                if hits:
+                    return hits[0]
+    return ctypes.util.find_library("mkl_rt")
+
+
+_MKL = None  # the loaded MKL library, shared by every pardiso engine
+
+
+def _mkl():
+    global _MKL
+    if _MKL is None:
+        import ctypes
+
+        path = _find_mkl_rt()
+        if path is None:
+            raise ImportError("MKL's mkl_rt library was not found (pip install mkl)")
+        lib = ctypes.CDLL(path)
+        i32, i64, vp = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
+        lib.pardiso.argtypes = [i64, i32, i32, i32, i32, i32, vp, i32, i32, vp, i32, i32, i32, vp, vp, i32]
+        lib.pardiso.restype = None
+        lib.pardiso_getdiag.argtypes = [i64, vp, vp, i32, i32]
+        lib.pardiso_getdiag.restype = None
+        _MKL = lib
+    return _MKL
+
+
+def _pardiso_available() -> bool:
+    try:
+        _mkl()
+    except (ImportError, OSError, AttributeError):
+        return False
+    return True
+
+
+#: PARDISO's error codes (its manual), for the messages
+_PARDISO_ERRORS = {
+    -1: "input inconsistent", -2: "not enough memory", -3: "reordering problem",
+    -4: "zero pivot: the matrix is not positive definite", -5: "unclassified internal error",
+    -6: "reordering failed", -7: "diagonal matrix is singular", -8: "32-bit integer overflow",
+    -9: "not enough memory for out-of-core", -10: "error opening out-of-core files",
+    -11: "read/write error with out-of-core files", -12: "wrong pardiso_64 call",
+}
+
+
+class _PardisoEngine(_Engine):
+    """Intel MKL PARDISO (``mkl`` wheel, Intel Simplified Software License): supernodal
+    Cholesky with METIS nested dissection, multi-threaded.  The symbolic analysis
+    (phase 11) runs once per pattern; each re-sized matrix is a numeric factorisation
+    (phase 22); solves are phase 33.  Called directly through ctypes: three entry points
+    are all this needs, and the matrix is passed without copies or checks.
+    """
+
+    name = "pardiso"
+    MTYPE = 2  # real symmetric positive definite
+
+    def __init__(self, pattern: _Pattern):
+        super().__init__(pattern)
+        import ctypes
+
+        self.ct = ctypes
+        self.lib = _mkl()
+        n = pattern.n
+        if len(pattern.l_indices) >= 2**31:
+            raise RuntimeError("pardiso: more than 2³¹ non-zeros")  # pragma: no cover
+        # the lower triangle by columns (CSC) is the upper triangle by rows (CSR): what PARDISO reads
+        self.ia = pattern.l_indptr.astype(np.int32)
+        self.ja = pattern.l_indices.astype(np.int32)
+        self.a = np.zeros(len(self.ja))
+        self.pt = np.zeros(64, dtype=np.int64)  # PARDISO's opaque handle
+        iparm = np.zeros(64, dtype=np.int32)
+        iparm[0] = 1  # these settings, not the defaults
+        iparm[1] = 2  # METIS nested dissection
+        iparm[4] = 2  # return the fill-reducing permutation in perm (the pivots come in its order)
+        iparm[7] = 0  # no iterative refinement inside PARDISO: refine() does it against K
+        iparm[9] = 13  # pivot perturbation (unused for SPD)
+        iparm[23] = 0  # classic parallel factorisation: deterministic for a fixed thread count
+        iparm[24] = 0  # sequential forward/backward solve: deterministic
+        iparm[34] = 1  # zero-based indices
+        iparm[55] = 1  # keep the factor's diagonal for pardiso_getdiag (the mechanism check)
+        self.iparm = iparm
+        self.n = n
+        self.perm = np.zeros(n, dtype=np.int32)
+        self._call(11)  # ordering and symbolic factorisation
+
+    def _call(self, phase, b=None, x=None):
+        ct = self.ct
+        i32 = ct.c_int32
+        err = i32(0)
+        self.lib.pardiso(
+            self.pt.ctypes.data_as(ct.POINTER(ct.c_int64)), ct.byref(i32(1)), ct.byref(i32(1)),
+            ct.byref(i32(self.MTYPE)), ct.byref(i32(phase)), ct.byref(i32(self.n)),
+            self.a.ctypes.data, self.ia.ctypes.data_as(ct.POINTER(i32)), self.ja.ctypes.data_as(ct.POINTER(i32)),
+            self.perm.ctypes.data_as(ct.POINTER(i32)), ct.byref(i32(1)), self.iparm.ctypes.data_as(ct.POINTER(i32)), ct.byref(i32(0)),
+            None if b is None else b.ctypes.data, None if x is None else x.ctypes.data, ct.byref(err),
+        )
+        if err.value:
+            raise RuntimeError(f"pardiso phase {phase}: {_PARDISO_ERRORS.get(err.value, err.value)}")
+
+    def _numeric(self, low, diag):
+        self.a[:] = low
+        self._call(22)
+        df = np.zeros(self.n)  # pivots of the factor, in elimination order …
+        da = np.zeros(self.n)  # … and the diagonal of the (scaled) matrix they came from
+        err = self.ct.c_int32(0)
+        self.lib.pardiso_getdiag(
+            self.pt.ctypes.data_as(self.ct.POINTER(self.ct.c_int64)), df.ctypes.data, da.ctypes.data,
+            self.ct.byref(self.ct.c_int32(1)), self.ct.byref(err),
+        )
+        if err.value:  # pragma: no cover
+            raise RuntimeError(f"pardiso_getdiag: error {err.value}")
+        ratio = np.empty(self.n)
+        ratio[self.perm] = df / da  # position k eliminates DOF perm[k]
+        self.pivot_ratio = ratio
+
+    def solve(self, b):
+        b = np.array(b, dtype=float)  # PARDISO may overwrite its right-hand side
+        x = np.zeros_like(b)
+        self._call(33, b, x)
+        return x
+
+    def __del__(self):
+        try:
+            self._call(-1)  # release the factor's memory
+        except Exception:
+            pass
+
+
+_ENGINES = {"pardiso": _PardisoEngine, "cholmod": _CholmodEngine, "feral": _FeralEngine}
 _CACHE: dict[str, _Engine] = {}  # one engine (pattern) per backend: the latest pattern seen
 
 
@@ -446,7 +605,7 @@ def factorize(K: sp.spmatrix, backend: str | None = None, reuse: bool | None = N
         raise ValueError(f"unknown solver backend {backend!r}; choose one of {BACKENDS}")
     if backend == "superlu":
         return SuperLUFactor(K)
-    if not _has_module(_MODULES[backend]):
+    if not _installed(backend):
         raise ValueError(f"solver backend {backend!r} is not installed (installed: {available_backends()})")
     K = _csr(K)
     reuse = _reuse_default() if reuse is None else reuse
