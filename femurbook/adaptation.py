@@ -45,8 +45,15 @@ HISTORY_COLUMNS = (
     "bar_strain_p05", "bar_strain_p50", "bar_strain_p95", "bar_strain_max",
     "shell_strain_p05", "shell_strain_p50", "shell_strain_p95", "shell_strain_max",
     "bars_in_lazy_zone", "compliance_Nmm", "max_displacement_mm", "solve_time_s", "wall_time_s",
+    "assembly_time_s", "factor_time_s", "substitution_time_s", "recovery_time_s", "update_time_s",
+    "checkpoint_time_s",
 )
-TIMING_COLUMNS = ("solve_time_s", "wall_time_s")
+#: wall-clock columns (s): they differ from run to run, everything else is deterministic.
+#: ``solve_time_s`` is the whole ``Structure.solve`` (assembly + factor + substitution +
+#: recovery); ``update_time_s`` the mechanostat rule, the convergence test and this record;
+#: ``checkpoint_time_s`` writing the checkpoint; ``wall_time_s`` is cumulative.
+TIMING_COLUMNS = ("solve_time_s", "wall_time_s", "assembly_time_s", "factor_time_s", "substitution_time_s",
+                  "recovery_time_s", "update_time_s", "checkpoint_time_s")
 
 
 class CheckpointError(FemurbookError):
@@ -295,6 +302,10 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
     row["max_displacement_mm"] = float(np.linalg.norm(r.displacement, axis=1).max())
     row["solve_time_s"] = t_solve
     row["wall_time_s"] = t_wall
+    for key in ("assembly", "factor", "substitution", "recovery"):
+        row[f"{key}_time_s"] = float(r.timings.get(key, np.nan)) if getattr(r, "timings", None) else np.nan
+    row["update_time_s"] = np.nan  # filled in once the next state is computed
+    row["checkpoint_time_s"] = np.nan  # filled in once the checkpoint is written
     return row
 
 
@@ -373,13 +384,16 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
                                 if m else np.zeros(0, np.int16))
                 states_s.append(params.shell_thickness.section_index(
                     update_shell_thickness(thick, last_strain[1], params)) if k else np.zeros(0, np.int16))
+            row["update_time_s"] = time.perf_counter() - t - t_solve
             if i > 0:
                 bar.update(1)
             bar.set_postfix(effective_bars=row["effective_bars"],
                             unchanged=f"{row['bars_unchanged']:.3f}" if i else "-")
             if checkpoint is not None:
+                t = time.perf_counter()
                 _write_checkpoint(checkpoint, fp, _make_result(params, rows, states_b, states_s, last_strain,
                                                                converged, lengths, areas))
+                row["checkpoint_time_s"] = time.perf_counter() - t
     finally:
         bar.close()
     return _make_result(params, rows, states_b[: len(rows)], states_s[: len(rows)], last_strain, converged,
@@ -387,7 +401,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
 
 
 def _make_result(params, rows, states_b, states_s, last_strain, converged, lengths, areas) -> AdaptationResult:
-    history = {c: np.array([row[c] for row in rows]) for c in HISTORY_COLUMNS}
+    history = {c: np.array([row.get(c, np.nan) for row in rows]) for c in HISTORY_COLUMNS}
     m, k = len(lengths), len(areas)
     return AdaptationResult(
         params=params, history=history,

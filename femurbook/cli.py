@@ -207,17 +207,39 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
                    if np.ndim(v) == 0 or np.size(v) <= 9},
         model_info=getattr(model, "info", {}),
     )
+    t_out = time.perf_counter()
     history_csv(result, out / "history.csv")
     result.save(out / "converged.npz", nodes=model.nodes, bars=model.bars, shells=model.shells)
     write_vtu(out / "converged.vtu", model.nodes, model.bars, model.shells, result)
     if make_figures:
         summary["figures"] = figures(out, model, result)
+    summary["time_split_s"] = time_split(result.history, t_build, getattr(model, "info", {}),
+                                          time.perf_counter() - t_out)
     summary["wall_time_s"] = time.perf_counter() - t0
     _write_text(out / "results.md", "# femurbook run against the paper\n\n" + result.message() + "\n\n"
                 + paper_table(summary) + "\n")
     _write_text(out / "summary.json", json.dumps(summary, indent=2, default=_json_default))
+    split = summary["time_split_s"]
+    log("time: " + ", ".join(f"{k} {v:.1f} s" for k, v in split.items() if k != "mesh") + (
+        f" (mesh {split['mesh']:.1f} s of the build)" if "mesh" in split else ""))
     log(f"results written to {out}/ in {summary['wall_time_s']:.0f} s")
     return summary
+
+
+def time_split(history, t_build: float, model_info: dict, t_output: float) -> dict:
+    """Where a run's wall time went, s: build (mesh part of it apart), assembly, factor,
+    substitution (triangular solves, refinement), recovery (strains, reactions), update
+    (mechanostat rule, convergence test, history), checkpoint, output (files, figures).
+    Iterations resumed from a checkpoint count with the times they took then."""
+    split = {"build": float(t_build)}
+    times = (model_info or {}).get("times", {})
+    if not (model_info or {}).get("cached", True) and "tet_mesh" in times:
+        split["mesh"] = float(times["tet_mesh"])
+    for key in ("assembly", "factor", "substitution", "recovery", "update", "checkpoint"):
+        col = history.get(f"{key}_time_s")
+        split[key] = float(np.nansum(col)) if col is not None else float("nan")
+    split["output"] = float(t_output)
+    return split
 
 
 def load_run(out="femurbook-results"):

@@ -11,7 +11,8 @@ t·K_membrane + t³·K_bending.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -60,6 +61,10 @@ class Result:
         triangle: ``femurbook.shells.strain_tensor`` turns them into global tensors)
     reactions : (n, 6) N and N·mm: forces and moments the supports exert on the structure
     residual : relative residual ‖K u − f‖ / ‖f‖ of the solve
+    timings : wall seconds of the solve's steps: "assembly" (values into the fixed pattern,
+        loads), "factor" (numeric factorisation; the first solve also builds the pattern and the
+        symbolic analysis), "substitution" (triangular solves and refinement), "recovery"
+        (reactions and strains)
     """
 
     displacement: np.ndarray
@@ -71,6 +76,7 @@ class Result:
     shell_surface_strain: dict
     reactions: np.ndarray
     residual: float
+    timings: dict = field(default_factory=dict)
 
 
 class Structure:
@@ -408,6 +414,7 @@ class Structure:
 
     def solve(self) -> Result:
         """Assemble, apply supports and loads, solve K u = f and recover strains and reactions."""
+        t_start = time.perf_counter()
         pat = self._pattern_data()
         K = self.stiffness()
         nf = pat["nfree"]
@@ -422,6 +429,7 @@ class Structure:
         f = np.zeros(pat["total"])  # loads by global DOF number
         f[pat["dof"][has]] = self._load[has]
         f_free = f[~pat["fixed"]]
+        t_assembled = time.perf_counter()
         try:
             factor = _solve.factorize(K, self.solver)
         except RuntimeError:  # exactly singular: locate the mechanism on a slightly shifted matrix
@@ -434,7 +442,9 @@ class Structure:
             raise MechanismError(
                 self._mechanism_message(pat, weak, f"pivot {ratio[weak]:.1e} of its diagonal stiffness")
             )
+        t_factored = time.perf_counter()
         u_free = factor.solve(f_free)
+        t_solved = time.perf_counter()
         if not np.all(np.isfinite(u_free)):
             raise MechanismError("the solve produced non-finite displacements: the structure is a mechanism")
         residual = float(np.linalg.norm(K @ u_free - f_free) / max(np.linalg.norm(f_free), 1e-300))
@@ -481,6 +491,8 @@ class Structure:
             shell_surface_strain=surface,
             reactions=reactions,
             residual=residual,
+            timings=dict(assembly=t_assembled - t_start, factor=t_factored - t_assembled,
+                         substitution=t_solved - t_factored, recovery=time.perf_counter() - t_solved),
         )
 
     # ---------------------------------------------------------------- helpers

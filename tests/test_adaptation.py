@@ -182,3 +182,15 @@ def test_bars_and_shells_together(tmp_path):
     ck = tmp_path / "half.npz"
     adapt(ToyFemur().structure(), PAPER.replace(max_iterations=3), checkpoint=ck, progress=False)
     _same(res, adapt(ToyFemur().structure(), PAPER, checkpoint=ck, resume=True, progress=False))
+
+
+def test_history_splits_the_time_of_every_iteration(tmp_path):
+    """The timing columns are there, non-negative, and the solve's parts add up to the solve."""
+    res = adapt(_cantilever(), PAPER.replace(max_iterations=6), checkpoint=tmp_path / "c.npz", progress=False)
+    h = res.history
+    parts = sum(h[f"{k}_time_s"] for k in ("assembly", "factor", "substitution", "recovery"))
+    for c in TIMING_COLUMNS:
+        assert np.all(np.isfinite(h[c])) and np.all(h[c] >= 0), c
+    # the parts are timed inside Structure.solve, the whole around it: equal up to call overhead
+    assert np.all(parts <= h["solve_time_s"]) and np.all(h["solve_time_s"] - parts < 0.05)
+    assert np.all(np.diff(h["wall_time_s"]) > 0)

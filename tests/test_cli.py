@@ -12,7 +12,7 @@ SUMMARY_KEYS = ("iterations", "converged", "effective_bars", "total_bars", "trab
                 "cortical_volume_mm3", "connectivity_base", "connectivity_converged", "bvtv", "wall_time_s",
                 "parameters")
 TIMING = ("wall_time_s", "build_time_s", "adaptation_time_s", "adaptation_time_this_session_s",
-          "mean_solve_time_s")
+          "mean_solve_time_s", "time_split_s")
 
 
 @pytest.fixture
