@@ -17,9 +17,10 @@ from .errors import GeometryError, ParameterError
 
 #: nodes per mm^3 of volume at unit target edge (interior edge), measured on femur meshes
 NODE_DENSITY = 0.65
-#: peak memory of build + direct solve, measured at the paper-scale model (22,000 nodes: 1.2 GB);
+#: peak memory of build + direct solve, measured (PARDISO backend) at 4× the paper scale:
+#: 96,220 nodes, 5.35 GB (the paper-scale model, 22,018 nodes, peaks at 1.27 GB); beyond it
 #: the fill of a 3D sparse factor grows about as n^(4/3)
-MEASURED_NODES, MEASURED_BYTES = 22_000, 1.2e9
+MEASURED_NODES, MEASURED_BYTES = 96_220, 5.35e9
 #: largest memory estimate accepted, GB
 MAX_GB = 8.0
 
@@ -51,7 +52,7 @@ def estimate_nodes(volume_mm3: float, edge_mm: float) -> int:
 
 def estimate_memory(n_nodes: int) -> float:
     """Rough peak memory (bytes) of building and solving a model of ``n_nodes`` nodes."""
-    return MEASURED_BYTES * (n_nodes / MEASURED_NODES) ** (4.0 / 3.0)
+    return MEASURED_BYTES * (n_nodes / MEASURED_NODES) ** (4.0 / 3.0 if n_nodes > MEASURED_NODES else 1.0)
 
 
 def check_size(volume_mm3: float, edge_mm: float, max_gb: float = MAX_GB):

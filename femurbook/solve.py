@@ -368,6 +368,10 @@ def _mkl():
         path = _find_mkl_rt()
         if path is None:
             raise ImportError("MKL's mkl_rt library was not found (pip install mkl)")
+        # conditional numerical reproducibility: without it MKL's results depend on how the
+        # arrays happen to be aligned in memory (measured: a solve changed in its last digits
+        # when gmsh had been imported first); with it the same inputs give the same bits
+        os.environ.setdefault("MKL_CBWR", "AUTO")
         lib = ctypes.CDLL(path)
         i32, i64, vp = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
         lib.pardiso.argtypes = [i64, i32, i32, i32, i32, i32, vp, i32, i32, vp, i32, i32, i32, vp, vp, i32]
@@ -429,12 +433,16 @@ class _PardisoEngine(_Engine):
         iparm[9] = 13  # pivot perturbation (unused for SPD)
         iparm[23] = 0  # classic parallel factorisation: deterministic for a fixed thread count
         iparm[24] = 0  # sequential forward/backward solve: deterministic
+        iparm[17] = -1  # report the non-zeros of the factor …
+        iparm[18] = -1  # … and the GFlop of one factorisation (in MFlop)
         iparm[34] = 1  # zero-based indices
         iparm[55] = 1  # keep the factor's diagonal for pardiso_getdiag (the mechanism check)
         self.iparm = iparm
         self.n = n
         self.perm = np.zeros(n, dtype=np.int32)
         self._call(11)  # ordering and symbolic factorisation
+        #: size of the factor (non-zeros of L) and work of one numeric factorisation (GFlop)
+        self.stats = dict(factor_nnz=int(self.iparm[17]), gflop=float(self.iparm[18]) / 1e3)
 
     def _call(self, phase, b=None, x=None):
         ct = self.ct

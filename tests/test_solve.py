@@ -227,3 +227,33 @@ def test_adaptation_same_sections_as_superlu(backend):
     assert fast.iterations == ref.iterations
     assert np.array_equal(fast.bar_sections[-1], ref.bar_sections[-1])
     assert np.array_equal(fast.shell_sections[-1], ref.shell_sections[-1])
+
+
+_SOLVE_AND_HASH = """
+import sys, hashlib
+sys.path.insert(0, {tests!r})
+if {gmsh_first}:
+    import gmsh
+import numpy as np
+from femurbook import solve as fsolve
+from test_solve import ball_model
+s = ball_model()
+rng = np.random.default_rng(5)
+s.set_bar_area(rng.uniform(1e-6, 10.0, len(s.bars)))
+K = s.stiffness()
+u = fsolve.factorize(K, {backend!r}).solve(rng.normal(size=K.shape[0]))
+print(hashlib.sha256(u.tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.parametrize("backend", backend_param(FAST))
+def test_same_bits_whatever_was_loaded_before(backend):
+    """Deterministic to the last bit, also when other native libraries (gmsh) were loaded first."""
+    import subprocess
+
+    tests = str(Path(__file__).parent)
+    out = []
+    for gmsh_first in (False, True, False):
+        code = _SOLVE_AND_HASH.format(tests=tests, gmsh_first=gmsh_first, backend=backend)
+        out.append(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
+    assert out[0] == out[1] == out[2] and len(out[0].strip()) == 64
