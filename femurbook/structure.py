@@ -357,7 +357,33 @@ class Structure:
         pat["csr_indices"] = (ukey % nfree).astype(np.int32 if nfree < 2**31 else np.int64)
         pat["csr_indptr"] = np.searchsorted(ukey // nfree, np.arange(nfree + 1)).astype(pat["csr_indices"].dtype)
         pat["nfree"] = nfree
+        pat["scatter"] = self._scatter_matrices(pat, [e.shape[1] for e in edofs], len(ukey))
         return pat
+
+    def _scatter_matrices(self, pat: dict, widths: list[int], nnz: int) -> dict:
+        """Sparse maps from per-element scalars to the values of K's fixed pattern.
+
+        Bars: K.data = S_bar @ (E·A). DKT shells: + S_m @ t + S_b @ t³. Re-sizing is then
+        one sparse product per term instead of building every element matrix again.
+        """
+        out, offset, kept = {}, 0, 0
+        kinds = []
+        if len(self.bars):
+            kinds.append(("bar", [pat["bar_unit"]]))
+        if len(self.shells):
+            kinds.append(("shell", [pat["shell_km"], pat["shell_kb"]] if self.bending == "dkt" else None))
+        for (kind, mats), w in zip(kinds, widths):
+            n_el = len(self.bars) if kind == "bar" else len(self.shells)
+            size = n_el * w * w
+            keep = pat["keep"][offset:offset + size]
+            n_keep = int(keep.sum())
+            if mats is not None:
+                rows = pat["slot"][kept:kept + n_keep]
+                cols = (np.arange(size) // (w * w))[keep]
+                for name, mat in zip(("bar",) if kind == "bar" else ("membrane", "bending"), mats):
+                    out[name] = sp.csr_matrix((mat.ravel()[keep], (rows, cols)), shape=(nnz, n_el))
+            offset, kept = offset + size, kept + n_keep
+        return out
 
     def _pattern_data(self) -> dict:
         if self._pattern is None:
@@ -388,8 +414,18 @@ class Structure:
     def stiffness(self) -> sp.csr_matrix:
         """Stiffness matrix of the free DOFs (supports removed), N/mm and N·mm/rad, CSR."""
         pat = self._pattern_data()
-        values = np.concatenate([k.ravel() for k in self._element_matrices(pat)])[pat["keep"]]
-        data = np.bincount(pat["slot"], weights=values, minlength=len(pat["csr_indices"]))
+        S = pat["scatter"]
+        if len(self.shells) and "membrane" not in S:  # DKMT: bending is rebuilt for the thickness
+            values = np.concatenate([k.ravel() for k in self._element_matrices(pat)])[pat["keep"]]
+            data = np.bincount(pat["slot"], weights=values, minlength=len(pat["csr_indices"]))
+        else:
+            data = np.zeros(len(pat["csr_indices"]))
+            if "bar" in S:
+                data += S["bar"] @ (self.bar_E * self.bar_area)
+            if "membrane" in S:
+                t = self.shell_thickness
+                data += S["membrane"] @ t
+                data += S["bending"] @ t**3
         nf = pat["nfree"]
         return sp.csr_matrix((data, pat["csr_indices"], pat["csr_indptr"]), shape=(nf, nf))
 
