@@ -44,7 +44,7 @@ HISTORY_COLUMNS = (
     "bars_unchanged", "shells_unchanged", "effective_change", "converged",
     "bar_strain_p05", "bar_strain_p50", "bar_strain_p95", "bar_strain_max",
     "shell_strain_p05", "shell_strain_p50", "shell_strain_p95", "shell_strain_max",
-    "bars_in_lazy_zone", "compliance_Nmm", "max_displacement_mm", "solve_time_s", "wall_time_s",
+    "bars_in_lazy_zone", "compliance_Nmm", "max_displacement_mm", "residual", "solve_time_s", "wall_time_s",
     "assembly_time_s", "factor_time_s", "substitution_time_s", "recovery_time_s", "update_time_s",
     "checkpoint_time_s",
 )
@@ -300,6 +300,7 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
     u[:, 3:] = r.rotation
     row["compliance_Nmm"] = float(np.sum(loads * u))
     row["max_displacement_mm"] = float(np.linalg.norm(r.displacement, axis=1).max())
+    row["residual"] = float(r.residual)
     row["solve_time_s"] = t_solve
     row["wall_time_s"] = t_wall
     for key in ("assembly", "factor", "substitution", "recovery"):

@@ -257,3 +257,30 @@ def test_same_bits_whatever_was_loaded_before(backend):
         code = _SOLVE_AND_HASH.format(tests=tests, gmsh_first=gmsh_first, backend=backend)
         out.append(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout)
     assert out[0] == out[1] == out[2] and len(out[0].strip()) == 64
+
+
+@pytest.fixture(scope="module")
+def coarse_femur():
+    from femurbook.femur import build_model
+
+    return build_model(edge=14.0)
+
+
+@pytest.mark.parametrize("backend", backend_param(FAST))
+def test_coarse_femur_same_converged_sections_as_superlu(backend, coarse_femur):
+    """The real femur (coarse mesh), adapted to convergence: every state identical to the reference path."""
+    from femurbook.adaptation import adapt
+    from femurbook.mechanostat import PAPER
+
+    runs = {}
+    for name in ("superlu", backend):
+        s = coarse_femur.structure()
+        s.solver = name
+        runs[name] = adapt(s, PAPER, coarse_femur.bar_radius, coarse_femur.shell_thickness, progress=False)
+        assert np.all(runs[name].history["residual"] <= 1e-10), name
+    ref, fast = runs["superlu"], runs[backend]
+    assert ref.converged and fast.iterations == ref.iterations
+    np.testing.assert_array_equal(fast.bar_sections, ref.bar_sections)
+    np.testing.assert_array_equal(fast.shell_sections, ref.shell_sections)
+    rel = np.abs(fast.bar_strain - ref.bar_strain).max() / np.abs(ref.bar_strain).max()
+    assert rel <= 1e-8
