@@ -605,7 +605,7 @@ def factorize(K: sp.spmatrix, backend: str | None = None, reuse: bool | None = N
     (default off, ``FEMURBOOK_SOLVER_REUSE``) lets a matrix with the pattern of the
     previous call be solved by CG preconditioned with the previous factor.
     A matrix that is not positive definite raises ``RuntimeError``, as SuperLU does
-    for an exactly singular one; for "cholmod" and "feral" a failed factorisation is
+    for an exactly singular one; for "pardiso", "cholmod" and "feral" a failed factorisation is
     retried with SuperLU, whose pivots then locate the mechanism.
     """
     backend = (backend or default_backend()).lower()
