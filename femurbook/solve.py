@@ -46,7 +46,8 @@ in time, so it only added work.  Measured on the femur's own states (CHOLMOD fac
 of iteration i − 1 preconditioning K of iteration i, to a residual of 1e-11): 61
 iterations of CG from 61 to 62, where only 181 bars and 13 shells change, and more
 than 100 from 20 to 21, 30 to 31, 40 to 41 and 55 to 56 — each CG step costs a
-triangular solve, so a fresh factorisation (about 20 solves' worth) is cheaper.
+pair of triangular solves and a product with K (about 0.05 s with "pardiso"), so
+a fresh factorisation (2 s, about 40 steps' worth) is cheaper.
 A preconditioner factored without the near-zero bars (a third of the work,
 1.0 s instead of 2.0) needs 88–98 CG iterations for the same residual: the
 near-zero bars are what keeps the lateral modes of thin trabeculae stiff.
