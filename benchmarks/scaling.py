@@ -42,12 +42,6 @@ def structures(kind, sizes):
         yield size, s, time.perf_counter() - t
 
 
-def factor_stats(backend: str) -> dict:
-    """Non-zeros of the factor and GFlop of one factorisation, where the backend reports them."""
-    eng = fsolve._CACHE.get(backend)
-    return dict(getattr(eng, "stats", {}) or {})
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", choices=["femur", "synthetic"], default="femur")
@@ -87,7 +81,7 @@ def main(argv=None):
             ts.append(time.perf_counter() - t)
             cs.append(time.process_time() - c)
             parts.append(r.timings)
-        st = factor_stats(backend)
+        st = fsolve.factor_stats(backend)
         row = dict(size=size, nodes=s.n_nodes, dof=s.stiffness().shape[0], build_s=t_build, first_s=t_first,
                    iteration_s=float(np.mean(ts)), iteration_cpu_s=float(np.mean(cs)),
                    factor_nnz=st.get("factor_nnz", float("nan")), factor_gflop=st.get("gflop", float("nan")))

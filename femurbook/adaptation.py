@@ -304,10 +304,8 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
     row["solve_time_s"] = t_solve
     row["wall_time_s"] = t_wall
     for key in ("assembly", "factor", "substitution", "recovery"):
-        row[f"{key}_time_s"] = float(r.timings.get(key, np.nan)) if getattr(r, "timings", None) else np.nan
-    row["update_time_s"] = np.nan  # filled in once the next state is computed
-    row["checkpoint_time_s"] = np.nan  # filled in once the checkpoint is written
-    return row
+        row[f"{key}_time_s"] = float(r.timings.get(key, np.nan))
+    return row  # update_time_s and checkpoint_time_s are added by adapt once they are known
 
 
 def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shell_thickness=None, *,

@@ -57,7 +57,11 @@ The object returned by ``factorize`` records how it solved in ``info``
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import glob
 import os
+import sys
 import time
 import warnings
 
@@ -340,11 +344,8 @@ def _metis_order(pattern: _Pattern):
 
 
 def _find_mkl_rt():
-    """Path of MKL's single dynamic library (from the ``mkl`` wheel, a conda env or the system), or None."""
-    import ctypes.util
-    import glob
-    import sys
-
+    """Path of MKL's single dynamic library, or None: ``FEMURBOOK_MKL_RT`` if set, else the ``mkl``
+    wheel's (or a conda environment's) copy under the Python prefix, else the system's."""
     env = os.environ.get("FEMURBOOK_MKL_RT")
     if env:
         return env
@@ -364,8 +365,6 @@ _MKL = None  # the loaded MKL library, shared by every pardiso engine
 def _mkl():
     global _MKL
     if _MKL is None:
-        import ctypes
-
         path = _find_mkl_rt()
         if path is None:
             raise ImportError("MKL's mkl_rt library was not found (pip install mkl)")
@@ -414,9 +413,6 @@ class _PardisoEngine(_Engine):
 
     def __init__(self, pattern: _Pattern):
         super().__init__(pattern)
-        import ctypes
-
-        self.ct = ctypes
         self.lib = _mkl()
         n = pattern.n
         if len(pattern.l_indices) >= 2**31:
@@ -446,7 +442,7 @@ class _PardisoEngine(_Engine):
         self.stats = dict(factor_nnz=int(self.iparm[17]), gflop=float(self.iparm[18]) / 1e3)
 
     def _call(self, phase, b=None, x=None):
-        ct = self.ct
+        ct = ctypes
         i32 = ct.c_int32
         err = i32(0)
         self.lib.pardiso(
@@ -464,10 +460,10 @@ class _PardisoEngine(_Engine):
         self._call(22)
         df = np.zeros(self.n)  # pivots of the factor, in elimination order …
         da = np.zeros(self.n)  # … and the diagonal of the (scaled) matrix they came from
-        err = self.ct.c_int32(0)
+        err = ctypes.c_int32(0)
         self.lib.pardiso_getdiag(
-            self.pt.ctypes.data_as(self.ct.POINTER(self.ct.c_int64)), df.ctypes.data, da.ctypes.data,
-            self.ct.byref(self.ct.c_int32(1)), self.ct.byref(err),
+            self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)), df.ctypes.data, da.ctypes.data,
+            ctypes.byref(ctypes.c_int32(1)), ctypes.byref(err),
         )
         if err.value:  # pragma: no cover
             raise RuntimeError(f"pardiso_getdiag: error {err.value}")
@@ -476,7 +472,7 @@ class _PardisoEngine(_Engine):
         self.pivot_ratio = ratio
 
     def solve(self, b):
-        b = np.array(b, dtype=float)  # PARDISO may overwrite its right-hand side
+        b = np.ascontiguousarray(b, dtype=float)  # PARDISO reads it in place (iparm[5] = 0: not overwritten)
         x = np.zeros_like(b)
         self._call(33, b, x)
         return x
@@ -501,6 +497,14 @@ def _engine(backend: str, K: sp.csr_matrix) -> tuple[_Engine, bool]:
     eng = _ENGINES[backend](_Pattern(K))
     _CACHE[backend] = eng
     return eng, False
+
+
+def factor_stats(backend: str | None = None) -> dict:
+    """Size of the latest factor of ``backend`` (default: the default backend) and the work of
+    one numeric factorisation: {"factor_nnz": non-zeros of L, "gflop": GFlop}, where the
+    backend reports them ("pardiso"); else an empty dict."""
+    eng = _CACHE.get((backend or default_backend()).lower())
+    return dict(getattr(eng, "stats", None) or {})
 
 
 def clear_cache() -> None:

@@ -363,26 +363,26 @@ class Structure:
     def _scatter_matrices(self, pat: dict, widths: list[int], nnz: int) -> dict:
         """Sparse maps from per-element scalars to the values of K's fixed pattern.
 
-        Bars: K.data = S_bar @ (E·A). DKT shells: + S_m @ t + S_b @ t³. Re-sizing is then
-        one sparse product per term instead of building every element matrix again.
+        Bars: K.data = S_bar @ (E·A); DKT shells add S_m @ t + S_b @ t³. Re-sizing is then
+        one sparse product per term instead of building every element matrix again. Empty
+        for DKMT shells, whose bending is not a multiple of t³ (``stiffness`` then assembles
+        element by element).
         """
-        out, offset, kept = {}, 0, 0
-        kinds = []
+        if len(self.shells) and self.bending != "dkt":
+            return {}
+        blocks = []  # (named element matrices, element count), in the order of the CSR slots
         if len(self.bars):
-            kinds.append(("bar", [pat["bar_unit"]]))
+            blocks.append(({"bar": pat["bar_unit"]}, len(self.bars)))
         if len(self.shells):
-            kinds.append(("shell", [pat["shell_km"], pat["shell_kb"]] if self.bending == "dkt" else None))
-        for (kind, mats), w in zip(kinds, widths):
-            n_el = len(self.bars) if kind == "bar" else len(self.shells)
-            size = n_el * w * w
-            keep = pat["keep"][offset:offset + size]
-            n_keep = int(keep.sum())
-            if mats is not None:
-                rows = pat["slot"][kept:kept + n_keep]
-                cols = (np.arange(size) // (w * w))[keep]
-                for name, mat in zip(("bar",) if kind == "bar" else ("membrane", "bending"), mats):
-                    out[name] = sp.csr_matrix((mat.ravel()[keep], (rows, cols)), shape=(nnz, n_el))
-            offset, kept = offset + size, kept + n_keep
+            blocks.append(({"membrane": pat["shell_km"], "bending": pat["shell_kb"]}, len(self.shells)))
+        out, offset, kept = {}, 0, 0
+        for (mats, n_el), w in zip(blocks, widths):
+            keep = pat["keep"][offset:offset + n_el * w * w]
+            rows = pat["slot"][kept:kept + int(keep.sum())]
+            cols = np.repeat(np.arange(n_el), w * w)[keep]
+            for name, mat in mats.items():
+                out[name] = sp.csr_matrix((mat.ravel()[keep], (rows, cols)), shape=(nnz, n_el))
+            offset, kept = offset + keep.size, kept + rows.size
         return out
 
     def _pattern_data(self) -> dict:
@@ -415,7 +415,7 @@ class Structure:
         """Stiffness matrix of the free DOFs (supports removed), N/mm and N·mm/rad, CSR."""
         pat = self._pattern_data()
         S = pat["scatter"]
-        if len(self.shells) and "membrane" not in S:  # DKMT: bending is rebuilt for the thickness
+        if not S:  # DKMT shells: element by element
             values = np.concatenate([k.ravel() for k in self._element_matrices(pat)])[pat["keep"]]
             data = np.bincount(pat["slot"], weights=values, minlength=len(pat["csr_indices"]))
         else:

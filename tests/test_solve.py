@@ -284,3 +284,17 @@ def test_coarse_femur_same_converged_sections_as_superlu(backend, coarse_femur):
     np.testing.assert_array_equal(fast.shell_sections, ref.shell_sections)
     rel = np.abs(fast.bar_strain - ref.bar_strain).max() / np.abs(ref.bar_strain).max()
     assert rel <= 1e-8
+
+
+@pytest.mark.parametrize("backend", backend_param(FAST))
+def test_factor_stats(backend):
+    """PARDISO reports its factor's size (at least the lower triangle of K) and work; others report nothing."""
+    s = ball_model()
+    s.solver = backend
+    s.solve()
+    st = fsolve.factor_stats(backend)
+    if backend == "pardiso":
+        K = s.stiffness()
+        assert st["factor_nnz"] >= (K.nnz + K.shape[0]) // 2 and st["gflop"] > 0
+    else:
+        assert st == {}
