@@ -23,10 +23,9 @@ import numpy as np
 
 from .adaptation import AdaptationResult, adapt, history_csv
 from .errors import FemurbookError
+from .femur import QUICK_EDGE  # target tet edge (mm) of ``--quick``
 from .mechanostat import PAPER, AdaptationParameters
 
-#: Target tet edge (mm) of ``--quick``: a coarse femur that adapts in about a minute on 2 cores.
-QUICK_EDGE = 9.0
 #: Files a run writes; a folder holding any of them is "another run's folder".
 RUN_FILES = ("run.json", "summary.json", "history.csv", "checkpoint.npz", "converged.npz", "converged.vtu",
              "results.md", "fig4_mechanostat_zones.png", "fig5_coronal_slices.png",

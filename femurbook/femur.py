@@ -9,8 +9,16 @@ or any closed surface file) to the meso-scale structure:
    bars = every mesh node joined to its 16 nearest neighbours (initial radius 0.1 mm);
 4. the loads of the paper's Table 1 in the femur frame and fixed distal condyles.
 
-The mesh is built once per set of inputs and cached (``FEMURBOOK_CACHE`` or
-``~/.cache/femurbook``).
+The default femurs (the LLP26 mean left femur at the edges in
+``shipped.SHIPPED_EDGES``: the paper-scale 4.2 mm, the quick 9 mm and the 7 and
+12 mm meshes of the book) are shipped with the package and loaded, identical on
+every machine (see ``femurbook.shipped``); any other model is built once per set
+of inputs and cached (``FEMURBOOK_CACHE`` or ``~/.cache/femurbook``).
+
+Before anything discrete happens (gmsh's meshing, the choice of load nodes), the
+surface coordinates are rounded to a grid of 2^-10 mm (about 1 µm) and the
+landmarks to 1e-6: differences in the last bits of the arithmetic, which differ
+between CPUs and BLAS kernels, then no longer reach the mesh.
 """
 from __future__ import annotations
 
@@ -33,6 +41,10 @@ MODEL_VERSION = 2
 
 #: paper-scale default: target tet edge on the surface (mm); the interior is finer
 PAPER_EDGE = 4.2
+#: the quick model's surface edge (mm): a coarse femur that adapts in well under a minute
+QUICK_EDGE = 9.0
+#: grid (mm) the surface is rounded to before meshing: a power of two, so rounding is exact
+GRID = 2.0 ** -10
 INTERIOR_RATIO = 0.57
 RAMP_RATIO = 1.43
 #: coarsest edge accepted, mm (coarser meshes no longer describe a femur)
@@ -246,15 +258,36 @@ def check_inputs(edge, surface_path, units, side, modes):
     return float(edge), shape_model.check_modes(modes)
 
 
+def quantize(x, grid=GRID):
+    """Coordinates rounded to a multiple of ``grid`` mm (exact for a power-of-two grid).
+
+    Two machines whose arithmetic differs in the last bits (about 1e-13 mm here) give
+    the same rounded value unless a coordinate lies within that distance of a grid
+    mid-point: odds of about 1e-10 per coordinate.
+    """
+    return np.round(np.asarray(x, float) / grid) * grid
+
+
+def _round_landmarks(lm):
+    """Landmark values rounded to 1e-6 (mm, degrees, direction cosines), for the same reason."""
+    out = {}
+    for k, v in lm.items():
+        a = np.asarray(v)
+        out[k] = (float(np.round(v, 6)) if a.ndim == 0 else np.round(a, 6)) if a.dtype.kind == "f" else v
+    return out
+
+
 def femur_surface(surface_path=None, units="mm", side="left", modes=None, divisions=DIVISIONS):
-    """(vertices, faces, landmarks): the checked surface moved into the femur frame."""
+    """(vertices, faces, landmarks): the checked surface moved into the femur frame,
+    its coordinates on the ``GRID`` and the landmarks rounded (see ``quantize``)."""
     if surface_path is None:
         v, f = _surface.tessellate(divisions=divisions, modes=modes)
+        v = quantize(v)
         _surface.check_surface(v, f)
     else:
         v, f = _surface.read_surface(surface_path, units=units, side=side)
-    lm = _lm.femur_frame(v, f)
-    return _lm.to_frame(v, lm), f, lm
+    lm = _round_landmarks(_lm.femur_frame(v, f))
+    return quantize(_lm.to_frame(v, lm)), f, lm
 
 
 def _file_hash(path):
@@ -324,8 +357,14 @@ def fixed_nodes(nodes, distance=FIX_DISTANCE):
     return np.flatnonzero(z < z.min() + distance)
 
 
-def build_model(edge=None, surface=None, units="mm", side="left", modes=None, cache=True, verbose=False):
+def build_model(edge=None, surface=None, units="mm", side="left", modes=None, cache=True, verbose=False,
+                regenerate=False):
     """The paper's base model on a femur: a ``FemurModel``.
+
+    The LLP26 mean left femur at a shipped edge (4.2, 9, 7 or 12 mm) is loaded from
+    the package data, the same on every machine; ``regenerate=True`` builds it afresh
+    with gmsh instead (a gmsh release other than the one in the manifest may give a
+    slightly different mesh). Everything else is built and cached.
 
     edge : target tet edge on the surface, mm (None: paper scale, 4.2 mm; the
         interior is meshed at 0.57 x edge, reached 1.43 x edge below the surface)
@@ -336,9 +375,14 @@ def build_model(edge=None, surface=None, units="mm", side="left", modes=None, ca
     """
     import time
 
+    from . import shipped
+
     times = {}
     t0 = time.perf_counter()
     edge, modes = check_inputs(edge, surface, units, side, modes)
+    name = shipped.shipped_name(edge)
+    if not regenerate and surface is None and not modes and side == "left" and name is not None:
+        return shipped.load_shipped(name)
     key = cache_key(edge, surface, units, side, modes)
     path = cache_dir() / f"femur-{key}.npz"
     if cache and path.is_file():
@@ -373,7 +417,7 @@ def build_model(edge=None, surface=None, units="mm", side="left", modes=None, ca
     land = {k: val for k, val in lm.items() if k not in ("origin", "rotation")}
     land["input_origin"] = lm["origin"]
     land["input_rotation"] = lm["rotation"]
-    land["jcf_point"] = target
+    land["jcf_point"] = np.round(target, 6)
     L = mesh.edge_lengths()
     info = {"edge": edge, "interior_edge": interior, "nodes": int(len(mesh.nodes)), "tets": int(len(mesh.tets)),
             "surface_triangles": int(len(shells)), "surface_nodes": int(len(snodes)), "bars": int(len(bars)),
