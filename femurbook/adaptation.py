@@ -44,7 +44,7 @@ HISTORY_COLUMNS = (
     "bars_unchanged", "shells_unchanged", "effective_change", "converged",
     "bar_strain_p05", "bar_strain_p50", "bar_strain_p95", "bar_strain_max",
     "shell_strain_p05", "shell_strain_p50", "shell_strain_p95", "shell_strain_max",
-    "bars_in_lazy_zone", "compliance_Nmm", "max_displacement_mm", "residual", "solve_time_s", "wall_time_s",
+    "bars_in_lazy_zone", "compliance_Nmm", "max_displacement_mm", "residual", "residual_bound", "solve_time_s", "wall_time_s",
     "assembly_time_s", "factor_time_s", "substitution_time_s", "recovery_time_s", "update_time_s",
     "checkpoint_time_s",
 )
@@ -223,22 +223,21 @@ def _read_npz(path) -> dict:
 
 
 def model_fingerprint(structure, params: AdaptationParameters, bar_sections0, shell_sections0) -> str:
-    """SHA-256 of everything that determines a run: geometry, supports, loads, parameters, start sizes.
+    """SHA-256 of everything that determines a run: geometry, element kinds and formulations
+    (a DKT checkpoint never resumes a DKMT run), supports, loads, material, parameters, start sizes.
 
     ``max_iterations`` is left out, so a run stopped at its limit can be resumed with a higher one.
     """
     h = hashlib.sha256()
-    for arr in (structure.nodes, structure.bars, structure.shells, structure.loads,
-                getattr(structure, "_fixed", np.zeros(0)), getattr(structure, "bar_E", np.zeros(0)),
-                getattr(structure, "shell_E", np.zeros(0)), getattr(structure, "shell_nu", np.zeros(0)),
-                bar_sections0, shell_sections0):
+    for arr in (structure.nodes, structure.bars, structure.shells, structure.loads, structure.supports,
+                structure.bar_E, structure.shell_E, structure.shell_nu, bar_sections0, shell_sections0):
         a = np.ascontiguousarray(arr)
         h.update(str(a.shape).encode() + str(a.dtype).encode())
         h.update(a.tobytes())
     d = params.to_dict()
     d.pop("max_iterations")
     h.update(json.dumps(d, sort_keys=True).encode())
-    h.update(str(getattr(structure, "membrane", None)).encode())
+    h.update(json.dumps(structure.formulation(), sort_keys=True).encode())
     return h.hexdigest()
 
 
@@ -301,6 +300,7 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
     row["compliance_Nmm"] = float(np.sum(loads * u))
     row["max_displacement_mm"] = float(np.linalg.norm(r.displacement, axis=1).max())
     row["residual"] = float(r.residual)
+    row["residual_bound"] = float(r.residual_bound)
     row["solve_time_s"] = t_solve
     row["wall_time_s"] = t_wall
     for key in ("assembly", "factor", "substitution", "recovery"):

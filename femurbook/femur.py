@@ -179,46 +179,41 @@ class FemurModel:
                                             point_data=pd, cell_data=cd))
         return path
 
-    def to_inp(self, path, sections: int = 256, shells: bool = True, r_limits=(0.1, 2.0), t_limits=(0.1, 10.0),
-               shell_element: str = "S3"):
-        """Write an Abaqus-format deck (CalculiX reads it): T3D2 bars in ``sections`` radius
-        sections between ``r_limits``, S3 shells in thickness sections between ``t_limits``,
-        fixed distal nodes, Table 1 loads, one static step."""
-        return write_inp(self, path, sections, shells, r_limits, t_limits, shell_element)
+    def to_inp(self, path, params=None, shells: bool = True, shell_element: str = "S3"):
+        """Write an Abaqus-format deck (CalculiX reads it): T3D2 bars grouped by radius
+        section, S3 shells by thickness section (the sections of ``params``, default the
+        paper's 256), removed bars at the near-zero radius, fixed distal nodes, the loads,
+        one static step."""
+        return write_inp(self, path, params, shells, shell_element)
 
 
-def section_index(values, limits, sections):
-    """Index (0 .. sections-1) of the equally spaced section nearest to each value."""
-    lo, hi = limits
-    levels = np.linspace(lo, hi, sections)
-    return np.clip(np.rint((np.asarray(values) - lo) / (hi - lo) * (sections - 1)), 0, sections - 1).astype(int), levels
+def write_inp(model, path, params=None, shells=True, shell_element="S3"):
+    """The deck of ``FemurModel.to_inp``; sections from ``params.bar_radius`` and
+    ``params.shell_thickness`` (``mechanostat.SizeLimits``, the one section rule)."""
+    from .mechanostat import NEAR_ZERO, PAPER
 
-
-def write_inp(model, path, sections=256, shells=True, r_limits=(0.1, 2.0), t_limits=(0.1, 10.0), shell_element="S3"):
-    lines = ["*HEADING", "femurbook base model of the femur (mm, N, MPa)", "*NODE, NSET=NALL"]
+    params = params or PAPER
+    lines = ["*HEADING", "femurbook model of the femur (mm, N, MPa)", "*NODE, NSET=NALL"]
     lines += [f"{i + 1}, {x:.12g}, {y:.12g}, {z:.12g}" for i, (x, y, z) in enumerate(model.nodes)]
-    bi, rlev = section_index(model.bar_radius, r_limits, sections)
     eid = 1
-    for s in np.unique(bi):
-        m = np.flatnonzero(bi == s)
-        lines.append(f"*ELEMENT, TYPE=T3D2, ELSET=BAR{s:03d}")
-        for j in m:
-            a, b = model.bars[j] + 1
-            lines.append(f"{eid}, {a}, {b}")
-            eid += 1
-        lines.append(f"*SOLID SECTION, ELSET=BAR{s:03d}, MATERIAL=BONE")
-        lines.append(f"{np.pi * rlev[s] ** 2:.9g}")
-    if shells and len(model.shells):
-        ti, tlev = section_index(model.shell_thickness, t_limits, sections)
-        for s in np.unique(ti):
-            m = np.flatnonzero(ti == s)
-            lines.append(f"*ELEMENT, TYPE={shell_element}, ELSET=SHELL{s:03d}")
-            for j in m:
-                a, b, c = model.shells[j] + 1
-                lines.append(f"{eid}, {a}, {b}, {c}")
+
+    def elements(kind, conn, index, limits, prefix, section):
+        nonlocal eid
+        for s in np.unique(index):
+            name = f"{prefix}NZ" if s == NEAR_ZERO else f"{prefix}{s:03d}"
+            lines.append(f"*ELEMENT, TYPE={kind}, ELSET={name}")
+            for row in conn[index == s] + 1:
+                lines.append(f"{eid}, " + ", ".join(str(int(n)) for n in row))
                 eid += 1
-            lines.append(f"*SHELL SECTION, ELSET=SHELL{s:03d}, MATERIAL=BONE")
-            lines.append(f"{tlev[s]:.9g}")
+            lines.append(section.format(name=name))
+            size = float(limits.size_of(np.array([s]))[0])
+            lines.append(f"{np.pi * size ** 2:.9g}" if prefix == "BAR" else f"{size:.9g}")
+
+    elements("T3D2", model.bars, params.bar_radius.section_index(model.bar_radius), params.bar_radius, "BAR",
+             "*SOLID SECTION, ELSET={name}, MATERIAL=BONE")
+    if shells and len(model.shells):
+        elements(shell_element, model.shells, params.shell_thickness.section_index(model.shell_thickness),
+                 params.shell_thickness, "SHELL", "*SHELL SECTION, ELSET={name}, MATERIAL=BONE")
     lines += ["*MATERIAL, NAME=BONE", "*ELASTIC", f"{model.E:.9g}, {model.nu:.9g}"]
     shell_nodes = set(np.unique(model.shells).tolist()) if shells else set()
     lines.append("*BOUNDARY")
@@ -231,7 +226,10 @@ def write_inp(model, path, sections=256, shells=True, r_limits=(0.1, 2.0), t_lim
             if f[d] != 0.0:
                 lines.append(f"{n + 1}, {d + 1}, {f[d]:.12g}")
     lines += ["*NODE PRINT, NSET=NALL", "U", "*END STEP", ""]
-    Path(path).write_text("\n".join(lines))
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text("\n".join(lines))
+    os.replace(tmp, path)
     return path
 
 

@@ -367,7 +367,30 @@ def femur_summary(nodes, bars, shells, landmarks, result, load_direction=(-520.0
     gh = bar_groups(nodes, bars, area, result.bar_strain, active=eff, region=in_head, reference=jcf)
     gp = bar_groups(nodes, bars, area, result.bar_strain, active=eff, region=prox & ~in_head, reference=axis)
     out["groups"] = {"head_vs_joint_force": gh, "proximal_vs_shaft_axis": gp}
-    return out
+    return stable_numbers(out)
+
+
+#: significant digits a summary keeps (see ``stable_numbers``)
+SIGNIFICANT_DIGITS = 9
+
+
+def stable_numbers(obj, digits: int = SIGNIFICANT_DIGITS):
+    """``obj`` with every float rounded to ``digits`` significant digits (dicts, lists, arrays too).
+
+    Sums, angles and means of identical sections still differ in their last bits between
+    CPUs (SIMD widths change the order of additions; vectorised arccos is not correctly
+    rounded). Nine digits are far more than any figure needs and far fewer than the
+    sixteen that differ, so a summary reads the same on every machine.
+    """
+    if isinstance(obj, dict):
+        return {k: stable_numbers(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(stable_numbers(v, digits) for v in obj)
+    if isinstance(obj, np.ndarray) and obj.dtype.kind == "f":
+        return np.array([float(f"{x:.{digits}g}") for x in obj.ravel()]).reshape(obj.shape)
+    if isinstance(obj, (float, np.floating)):
+        return float(f"{float(obj):.{digits}g}")
+    return obj
 
 
 def inside_points(points, nodes, shells) -> np.ndarray:

@@ -157,6 +157,21 @@ def _csr(K) -> sp.csr_matrix:
     return K
 
 
+def residual_floor(K, x: np.ndarray, b: np.ndarray) -> float:
+    """Round-off level (same units as b) below which ‖b − K x‖ cannot be pushed in double
+    precision: the bound γ_m·‖|K||x| + |b|‖ on the error of evaluating the residual itself,
+    m = most non-zeros in a row, γ_m = m·ε/(1 − m·ε) (Higham, *Accuracy and Stability of
+    Numerical Algorithms*, §3.5). It depends on x and K only, not on the CPU.
+
+    What refinement promises: ‖b − K x‖ ≤ max(REFINE_TOL·‖b‖, residual_floor).
+    """
+    K = sp.csr_matrix(K)
+    m = int(np.diff(K.indptr).max()) + 1 if K.nnz else 1
+    eps = np.finfo(float).eps
+    gamma = m * eps / (1 - m * eps)
+    return float(gamma * np.linalg.norm(abs(K) @ np.abs(x) + np.abs(b)))
+
+
 def refine(solve, K, b: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Iterative refinement of ``x`` for K x = b with an existing factor's ``solve``."""
     nb = np.linalg.norm(b)

@@ -61,6 +61,8 @@ class Result:
         triangle: ``femurbook.shells.strain_tensor`` turns them into global tensors)
     reactions : (n, 6) N and N·mm: forces and moments the supports exert on the structure
     residual : relative residual ‖K u − f‖ / ‖f‖ of the solve
+    residual_bound : what the solve promises for it: max(REFINE_TOL, round-off floor / ‖f‖)
+        (``femurbook.solve.residual_floor``); ``residual <= residual_bound`` on every machine
     timings : wall seconds of the solve's steps: "assembly" (values into the fixed pattern,
         loads), "factor" (numeric factorisation; the first solve also builds the pattern and the
         symbolic analysis), "substitution" (triangular solves and refinement), "recovery"
@@ -77,6 +79,7 @@ class Result:
     reactions: np.ndarray
     residual: float
     timings: dict = field(default_factory=dict)
+    residual_bound: float = float("nan")
 
 
 class Structure:
@@ -120,6 +123,16 @@ class Structure:
     @property
     def n_nodes(self) -> int:
         return len(self.nodes)
+
+    @property
+    def supports(self) -> np.ndarray:
+        """(n, 6) bool copy: True where a DOF (x y z rx ry rz) is fixed."""
+        return self._fixed.copy()
+
+    def formulation(self) -> dict:
+        """The element kinds and formulations in this structure (what, besides sizes, shapes K)."""
+        return {"dim": self.dim, "bars": len(self.bars), "shells": len(self.shells),
+                "membrane": self.membrane, "bending": self.bending}
 
     def _node_ids(self, node_ids, what: str = "node ids") -> np.ndarray:
         ids = np.asarray(node_ids)
@@ -483,7 +496,9 @@ class Structure:
         t_solved = time.perf_counter()
         if not np.all(np.isfinite(u_free)):
             raise MechanismError("the solve produced non-finite displacements: the structure is a mechanism")
-        residual = float(np.linalg.norm(K @ u_free - f_free) / max(np.linalg.norm(f_free), 1e-300))
+        f_norm = max(np.linalg.norm(f_free), 1e-300)
+        residual = float(np.linalg.norm(K @ u_free - f_free) / f_norm)
+        residual_bound = max(_solve.REFINE_TOL, _solve.residual_floor(K, u_free, f_free) / f_norm)
 
         u_full = np.zeros(pat["total"])
         u_full[~pat["fixed"]] = u_free
@@ -527,6 +542,7 @@ class Structure:
             shell_surface_strain=surface,
             reactions=reactions,
             residual=residual,
+            residual_bound=residual_bound,
             timings=dict(assembly=t_assembled - t_start, factor=t_factored - t_assembled,
                          substitution=t_solved - t_factored, recovery=time.perf_counter() - t_solved),
         )

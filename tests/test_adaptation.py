@@ -194,3 +194,24 @@ def test_history_splits_the_time_of_every_iteration(tmp_path):
     # the parts are timed inside Structure.solve, the whole around it: equal up to call overhead
     assert np.all(parts <= h["solve_time_s"]) and np.all(h["solve_time_s"] - parts < 0.05)
     assert np.all(np.diff(h["wall_time_s"]) > 0)
+
+
+def test_checkpoint_of_another_shell_formulation_is_refused(tmp_path):
+    # the same geometry, supports, loads and sizes with DKMT instead of DKT bending:
+    # a different stiffness, so a DKT checkpoint must not resume it
+    from _toy_femur import ToyFemur
+
+    from femurbook.adaptation import CheckpointError
+
+    ck = tmp_path / "dkt.npz"
+    adapt(ToyFemur().structure(), PAPER.replace(max_iterations=2), checkpoint=ck, progress=False)
+    m = ToyFemur()
+    s = Structure(m.nodes)
+    s.add_bars(m.bars, area=np.pi * m.bar_radius**2)
+    s.add_shells(m.shells, thickness=m.shell_thickness, bending="dkmt")
+    s.fix(m.fixed)
+    s.add_load(m.load_nodes, m.load_forces)
+    before = ck.read_bytes()
+    with pytest.raises(CheckpointError, match="different model"):
+        adapt(s, PAPER, checkpoint=ck, resume=True, progress=False)
+    assert ck.read_bytes() == before

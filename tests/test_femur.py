@@ -89,8 +89,15 @@ def test_save_load_and_cache(model, tmp_path, cache):
     assert back.landmarks["neck_shaft_angle"] == model.landmarks["neck_shaft_angle"]
     again = femur.build_model(edge=EDGE)
     assert again.info["cached"] and np.array_equal(again.bars, model.bars)
-    fresh = femur.build_model(edge=EDGE, cache=False)  # deterministic rebuild
-    assert np.array_equal(fresh.nodes, model.nodes) and np.array_equal(fresh.bars, model.bars)
+    import gmsh
+
+    from femurbook import shipped
+
+    assert model.info["shipped"] == "coarse" and model.info["model_hash"] == shipped.model_hash(back)
+    fresh = femur.build_model(edge=EDGE, cache=False, regenerate=True)  # the generator, not the package data
+    assert not fresh.info["cached"] and "shipped" not in fresh.info
+    if gmsh.__version__ == shipped.manifest()["coarse"]["generated_with"]["gmsh"]:
+        assert shipped.model_hash(fresh) == model.info["model_hash"]  # it rebuilds the shipped femur exactly
 
 
 def test_vtu_export(model, tmp_path):
@@ -182,3 +189,33 @@ def test_full_deck_runs_in_calculix(tmp_path, cache):
     assert run.returncode == 0 and "*ERROR" not in run.stdout
     rows = [l.split() for l in (tmp_path / "full.dat").read_text().splitlines()]
     assert sum(len(r) == 4 and r[0].isdigit() for r in rows) >= len(m.nodes)
+
+
+@pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX (ccx) not installed")
+def test_adapted_model_deck_keeps_removed_bars_removed(tmp_path, cache):
+    # after a few iterations many bars are removed (near-zero radius); the deck must
+    # give them the near-zero section, not the minimum one, and CalculiX must then
+    # agree with our bar solve of the adapted sizes
+    import dataclasses
+
+    from femurbook.adaptation import adapt
+    from femurbook.mechanostat import PAPER
+
+    m = femur.build_model(edge=12.0)
+    res = adapt(m.structure(), PAPER.replace(max_iterations=6), progress=False)
+    adapted = dataclasses.replace(m, bar_radius=res.bar_radius, shell_thickness=res.shell_thickness)
+    removed = int(np.count_nonzero(res.bar_radius < PAPER.bar_radius.minimum))
+    assert removed > 0.1 * len(m.bars)
+    text = adapted.to_inp(tmp_path / "adapted.inp", shells=False).read_text()
+    sets = text.split("*ELEMENT, TYPE=T3D2, ELSET=")[1:]
+    nz = [block for block in sets if block.startswith("BARNZ")]
+    assert len(nz) == 1 and nz[0].count("\n") - 2 == removed  # header line + area line around the bars
+    s = adapted.structure(shells=False)
+    ours = s.solve().displacement
+    subprocess.run(["ccx", "-i", "adapted"], cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    u = np.zeros_like(ours)
+    for line in (tmp_path / "adapted.dat").read_text().splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[0].isdigit() and int(parts[0]) <= len(ours):
+            u[int(parts[0]) - 1] = [float(p) for p in parts[1:]]
+    assert np.abs(u - ours).max() < 1e-5 * np.abs(ours).max()  # ccx prints 7 digits

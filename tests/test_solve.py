@@ -59,6 +59,12 @@ def relative_residual(K, u, f):
     return np.linalg.norm(K @ u - f) / np.linalg.norm(f)
 
 
+def promised(K, u, f):
+    """What refinement promises for ‖K u − f‖/‖f‖: REFINE_TOL, or the round-off floor of
+    evaluating the residual when that is higher (ill-conditioned K; see solve.residual_floor)."""
+    return max(fsolve.REFINE_TOL, fsolve.residual_floor(K, u, f) / np.linalg.norm(f))
+
+
 def test_superlu_always_available_and_last():
     assert "superlu" in INSTALLED
     assert fsolve.BACKENDS[-1] == "superlu"
@@ -74,13 +80,13 @@ def test_backend_matches_superlu(backend, shells):
     u_ref = fsolve.factorize(K, "superlu").solve(f)
     u = fsolve.factorize(K, backend).solve(f)
     assert np.linalg.norm(u - u_ref) <= 1e-8 * np.linalg.norm(u_ref)
-    assert relative_residual(K, u, f) <= 1e-10
+    assert relative_residual(K, u, f) <= promised(K, u, f)
     # through Structure: displacements, strains and reactions
     s.solver = "superlu"
     r_ref = s.solve()
     s.solver = backend
     r = s.solve()
-    assert r.residual <= 1e-10
+    assert r.residual <= r.residual_bound
     for a, b in [(r.displacement, r_ref.displacement), (r.bar_strain, r_ref.bar_strain),
                  (r.reactions, r_ref.reactions)]:
         assert np.linalg.norm(a - b) <= 1e-8 * np.linalg.norm(b)
@@ -100,12 +106,13 @@ def test_resizing_reuses_pattern_and_stays_exact(backend):
         f = rng.normal(size=K.shape[0])
         F = fsolve.factorize(K, backend)
         u = F.solve(f)
-        assert relative_residual(K, u, f) <= 1e-10
+        assert relative_residual(K, u, f) <= promised(K, u, f)
         assert np.linalg.norm(u - fsolve.factorize(K, "superlu").solve(f)) <= 1e-8 * np.linalg.norm(u)
         factors.append((F, K, f))
     # an older factor object still solves its own matrix after the engine moved on
     F, K, f = factors[0]
-    assert relative_residual(K, F.solve(f), f) <= 1e-10
+    u = F.solve(f)
+    assert relative_residual(K, u, f) <= promised(K, u, f)
 
 
 @pytest.mark.parametrize("backend", backend_param(FAST))
@@ -122,13 +129,13 @@ def test_reuse_with_preconditioned_cg(backend):
     F1 = fsolve.factorize(K1, backend, reuse=True)
     u1 = F1.solve(f)
     assert F1.info["method"] == "pcg" and F1.info["iterations"] >= 1
-    assert relative_residual(K1, u1, f) <= 1e-10
+    assert relative_residual(K1, u1, f) <= promised(K1, u1, f)
     s.set_bar_area(area * np.random.default_rng(2).uniform(1e-4, 1e2, len(area)))
     K2 = s.stiffness()
     F2 = fsolve.factorize(K2, backend, reuse=True)
     u2 = F2.solve(f)
     assert F2.info["method"] == "factor"
-    assert relative_residual(K2, u2, f) <= 1e-10
+    assert relative_residual(K2, u2, f) <= promised(K2, u2, f)
     assert np.linalg.norm(u2 - fsolve.factorize(K2, "superlu").solve(f)) <= 1e-8 * np.linalg.norm(u2)
 
 
@@ -188,7 +195,7 @@ def test_mechanism_check_with_each_backend(backend):
     s = square_linkage(diagonal_area=10.0)
     s.solver = backend
     r = s.solve()
-    assert r.residual <= 1e-10
+    assert r.residual <= r.residual_bound
     assert r.bar_force[4] == pytest.approx(1000.0 * np.sqrt(2.0), rel=1e-9)
 
 
@@ -277,7 +284,8 @@ def test_coarse_femur_same_converged_sections_as_superlu(backend, coarse_femur):
         s = coarse_femur.structure()
         s.solver = name
         runs[name] = adapt(s, PAPER, coarse_femur.bar_radius, coarse_femur.shell_thickness, progress=False)
-        assert np.all(runs[name].history["residual"] <= 1e-10), name
+        h = runs[name].history
+        assert np.all(h["residual"] <= h["residual_bound"]), name
     ref, fast = runs["superlu"], runs[backend]
     assert ref.converged and fast.iterations == ref.iterations
     np.testing.assert_array_equal(fast.bar_sections, ref.bar_sections)

@@ -32,7 +32,7 @@ def test_random_network_resize_matches_fresh_build():
     r_resized = s.solve()
     r_fresh = build(A2).solve()
     assert np.allclose(r_resized.displacement, r_fresh.displacement, rtol=1e-12, atol=0)
-    assert r_resized.residual < 1e-10
+    assert r_resized.residual <= r_resized.residual_bound
     F = s.loads[:, :3]
     assert np.allclose((F + r_resized.reactions[:, :3]).sum(0), 0.0, atol=1e-9 * np.abs(F).sum())
 

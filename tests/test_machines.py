@@ -1,0 +1,105 @@
+"""The same femur and the same answer whatever the CPU's code paths.
+
+Each environment below switches a numerical library onto another code path of this
+machine's CPU: OpenBLAS's Haswell kernels instead of the native ones, NumPy's SIMD
+dispatch without the AVX-512 groups, MKL (PARDISO) restricted to AVX2. Last bits of
+the arithmetic differ between them. In fresh processes we (1) load every shipped
+model and regenerate the quick one with gmsh, (2) run ``femurbook run --quick`` to
+convergence, and assert that model hashes, converged sections (every bar and shell)
+and the summary (less wall times) are identical.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+ENVIRONMENTS = {
+    "plain": {},
+    "openblas-haswell": {"OPENBLAS_CORETYPE": "Haswell"},
+    "numpy-no-avx512": {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"},
+    "mkl-avx2": {"MKL_ENABLE_INSTRUCTIONS": "AVX2"},
+}
+
+#: summary keys that are wall times (or carry them) and so differ from run to run
+TIMING_KEYS = ("wall_time_s", "build_time_s", "adaptation_time_s", "adaptation_time_this_session_s",
+               "mean_solve_time_s", "time_split_s", "figures")
+
+PROBE = """
+import json
+from femurbook import femur, shipped
+out = {name: shipped.load_shipped(name).info["model_hash"] for name in shipped.SHIPPED_EDGES}
+out["quick_regenerated"] = shipped.model_hash(femur.build_model(edge=femur.QUICK_EDGE, cache=False, regenerate=True))
+print(json.dumps(out))
+"""
+
+
+def _env(extra, cache):
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES", "MKL_ENABLE_INSTRUCTIONS")}
+    env.update(extra)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["FEMURBOOK_CACHE"] = str(cache)
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """For each environment: (model hashes, summary, converged arrays)."""
+    base = tmp_path_factory.mktemp("machines")
+    got = {}
+    for name, extra in ENVIRONMENTS.items():
+        env = _env(extra, base / "cache")
+        probe = subprocess.run([sys.executable, "-c", PROBE], env=env, capture_output=True, text=True, timeout=600)
+        assert probe.returncode == 0, probe.stderr[-2000:]
+        hashes = json.loads(probe.stdout.strip().splitlines()[-1])
+        out = base / name
+        run = subprocess.run([sys.executable, "-m", "femurbook.cli", "run", "--quick", "--out", str(out),
+                              "--no-progress"], env=env, capture_output=True, text=True, timeout=900)
+        assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+        summary = json.loads((out / "summary.json").read_text())
+        with np.load(out / "converged.npz") as z:
+            arrays = {k: z[k] for k in z.files}
+        got[name] = (hashes, summary, arrays)
+    return got
+
+
+def _without_timings(summary):
+    s = {k: v for k, v in summary.items() if k not in TIMING_KEYS}
+    s["model_info"] = {k: v for k, v in s.get("model_info", {}).items() if k != "times"}
+    return s
+
+
+@pytest.mark.slow
+def test_models_are_identical_on_every_code_path(runs):
+    hashes = {name: h for name, (h, _, _) in runs.items()}
+    first = hashes["plain"]
+    for name, h in hashes.items():
+        assert h == first, f"{name}: {h} != plain {first}"
+    # the generator itself is insensitive to the code path; it gives the shipped femur
+    # when it runs with the gmsh release the shipped models were made with
+    import gmsh
+
+    from femurbook import shipped
+
+    if gmsh.__version__ == shipped.manifest()["quick"]["generated_with"]["gmsh"]:
+        assert first["quick_regenerated"] == first["quick"]
+
+
+@pytest.mark.slow
+def test_converged_sections_and_summary_are_identical(runs):
+    _, s0, a0 = runs["plain"]
+    assert s0["converged"]
+    state = [k for k in a0 if k.startswith(("bar_sections", "shell_sections"))] or list(a0)
+    for name, (_, s, a) in runs.items():
+        for k in state:
+            assert np.array_equal(a[k], a0[k]), f"{name}: converged {k} differs from the plain run"
+        assert _without_timings(s) == _without_timings(s0), f"{name}: summary differs from the plain run"
