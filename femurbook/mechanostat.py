@@ -204,6 +204,16 @@ class SizeLimits:
         """Sizes moved to their nearest section (near-zero sizes stay near-zero)."""
         return self.size_of(self.section_index(size))
 
+    def margin(self, size) -> np.ndarray:
+        """How far each size lies from a rounding boundary, in section steps (0 .. 0.5).
+
+        0 means exactly half-way between two sections (a tie: ``section_index`` rounds it
+        up); 0.5 means on a section. A last-bit difference of a size can change its section
+        only where the margin is below that difference divided by the step.
+        """
+        x = (np.asarray(size, dtype=float) - self.minimum) / self.step
+        return np.abs(x - np.floor(x) - 0.5)
+
 
 # --------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)

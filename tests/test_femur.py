@@ -209,7 +209,8 @@ def test_adapted_model_deck_keeps_removed_bars_removed(tmp_path, cache):
     text = adapted.to_inp(tmp_path / "adapted.inp", shells=False).read_text()
     sets = text.split("*ELEMENT, TYPE=T3D2, ELSET=")[1:]
     nz = [block for block in sets if block.startswith("BARNZ")]
-    assert len(nz) == 1 and nz[0].count("\n") - 2 == removed  # header line + area line around the bars
+    assert len(nz) == 1
+    assert sum(1 for line in nz[0].splitlines()[1:] if line.count(",") == 2 and line[0].isdigit()) == removed
     s = adapted.structure(shells=False)
     ours = s.solve().displacement
     subprocess.run(["ccx", "-i", "adapted"], cwd=tmp_path, check=True, capture_output=True, timeout=300)

@@ -258,3 +258,11 @@ def test_zones_of_figure_4():
     z = m.zone([0.0, 249e-6, 250e-6, 999e-6, 1000e-6, 1500e-6, 1501e-6])
     assert [m.ZONES[i] for i in z] == ["dead", "dead", "resorption", "resorption", "lazy", "lazy", "apposition"]
     np.testing.assert_allclose(m.area_factor([500e-6, 1200e-6, 2500e-6]), [0.4, 1.0, 2.0])
+
+
+def test_section_margin_measures_the_distance_to_a_tie():
+    lim = SizeLimits(1.0, 2.0, 5)  # step 0.25: every value below is exact in binary
+    np.testing.assert_array_equal(lim.margin([1.0, 1.125, 1.0625, 1.75]), [0.5, 0.0, 0.25, 0.5])
+    # a tie rounds up; off the tie by more than round-off, it is decided by the side it is on
+    assert lim.section_index([1.125])[0] == 1
+    assert lim.section_index([1.125 - 1e-12])[0] == 0
