@@ -33,7 +33,8 @@ import numpy as np
 
 from .errors import FemurbookError, ParameterError
 from .mechanostat import (
-    NEAR_ZERO, PAPER, AdaptationParameters, bar_area, convergence, update_bar_radius, update_shell_thickness,
+    PAPER, AdaptationParameters, bar_area, convergence, effective_bars, effective_sections, update_bar_radius,
+    update_shell_thickness,
 )
 
 CHECKPOINT_FORMAT = "femurbook-adaptation-checkpoint-1"
@@ -73,7 +74,7 @@ def shell_areas(structure) -> np.ndarray:
 
 def trabecular_volume(radius, lengths, params: AdaptationParameters = PAPER) -> float:
     """Σ A·L over the effective bars (mm³): removed bars do not count."""
-    eff = params.bar_radius.section_index(radius) != NEAR_ZERO if np.size(radius) else np.zeros(0, bool)
+    eff = effective_bars(radius, params)
     return float(np.sum(bar_area(np.asarray(radius)[eff]) * np.asarray(lengths)[eff]))
 
 
@@ -131,7 +132,7 @@ class AdaptationResult:
     @property
     def effective(self) -> np.ndarray:
         """Mask of effective (not near-zero) bars in the last state."""
-        return self.bar_sections[-1] != NEAR_ZERO
+        return effective_sections(self.bar_sections[-1])
 
     @property
     def effective_bars(self) -> int:
@@ -277,7 +278,7 @@ def _percentiles(x: np.ndarray) -> list[float]:
 
 
 def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, t_solve, t_wall):
-    eff = params.bar_radius.section_index(radius) != NEAR_ZERO if radius.size else np.zeros(0, bool)
+    eff = effective_bars(radius, params)
     row = dict(iteration=i, effective_bars=int(eff.sum()),
                effective_fraction=float(eff.mean()) if eff.size else np.nan,
                trabecular_volume_mm3=trabecular_volume(radius, lengths, params),

@@ -41,11 +41,6 @@ def fit_sphere(points):
     return c, r, float(np.sqrt(np.mean(res ** 2)))
 
 
-def face_centres_areas(v, f):
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    return (a + b + c) / 3.0, 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
-
-
 def _unit(x):
     x = np.asarray(x, float)
     return x / np.linalg.norm(x)

@@ -356,7 +356,13 @@ def bar_area(radius) -> np.ndarray:
 
 def effective_bars(radius, params: AdaptationParameters = PAPER) -> np.ndarray:
     """Boolean mask of bars above the near-zero radius (the paper's 'effective' bars)."""
-    return params.bar_radius.section_index(radius) != NEAR_ZERO
+    r = np.asarray(radius, dtype=float)
+    return effective_sections(params.bar_radius.section_index(r)) if r.size else np.zeros(r.shape, bool)
+
+
+def effective_sections(bar_sections) -> np.ndarray:
+    """Boolean mask of effective bars from their section indices (not :data:`NEAR_ZERO`)."""
+    return np.asarray(bar_sections) != NEAR_ZERO
 
 
 # --------------------------------------------------------------------------- convergence

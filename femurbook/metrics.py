@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import FemurbookError, ParameterError
+from .mechanostat import effective_sections
 from .network import connectivity
 
 
@@ -327,7 +328,7 @@ def femur_summary(nodes, bars, shells, landmarks, result, load_direction=(-520.0
     origin = shaft_pt - (shaft_pt @ axis) * axis
     canal = bvtv_cylinder(nodes, bars, area, origin, axis, canal_r, zc0, zc1, active=eff)
     base_canal = bvtv_cylinder(nodes, bars, np.pi * result.bar_radius_at(0) ** 2, origin, axis, canal_r, zc0,
-                               zc1, active=result.bar_sections[0] != -1)
+                               zc1, active=effective_sections(result.bar_sections[0]))
     out["medullary_canal"] = {"bvtv": canal, "bvtv_base": base_canal, "radius_mm": canal_r,
                               "z_range_mm": [float(zc0), float(zc1)], "shaft_outer_radius_mm": outer_r,
                               "head_bvtv_10": out["bvtv"]["10"]}

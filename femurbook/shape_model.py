@@ -76,12 +76,6 @@ def n_modes() -> int:
     return _shape_model()[2].size
 
 
-def mode_variance() -> np.ndarray:
-    """Variance lambda_i of each mode (mm^2, whole shape vector), largest first."""
-    return _shape_model()[2].copy()
-
-
-@lru_cache(maxsize=1)
 def mean_femur_geof() -> np.ndarray:
     """The 634 mesh nodes (mm) of the mean left femur as stored in the ``.geof`` file."""
     fp = read_json(MEAN_FEMUR)["field_parameters"]
