@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import femur as _femur
+from . import shells as _shells
 from .errors import FemurbookError, GeometryError, ParameterError
 from .network import knn_bars, radius_bars
 
@@ -386,8 +388,9 @@ def crane_problem(size: float = 4.0, load: float = 100.0, load_angle_deg: float 
     return PlaneProblem(dom, nodes, tris, base, F, {"tip": on_face})
 
 
-#: The paper's Table 1 loads in its coronal (x, z) plane, N: +x medial, +z superior.
-TABLE1 = {"joint_contact": (-520.0, -2445.0), "abductors": (428.0, 1175.0), "iliotibial_band": (0.0, -625.0)}
+#: The paper's Table 1 loads (``femurbook.femur.TABLE1``) in its coronal (x, z) plane, N:
+#: +x medial, +z superior.
+TABLE1 = {name: (float(f[0]), float(f[2])) for name, f in _femur.TABLE1.items()}
 
 
 def femur_problem(size: float = 4.0, load_scale: float = 0.1, domain: Domain | None = None) -> PlaneProblem:
@@ -500,9 +503,8 @@ def plane_stress(problem: PlaneProblem, E: float = 18000.0, nu: float = 0.3, thi
     s.add_load(loaded, np.column_stack([problem.load[loaded], np.zeros(len(loaded))]))
     r = s.solve()
     eps = r.shell_membrane_strain  # (k, 3, 3), global axes
-    exx, eyy, gxy = eps[:, 0, 0], eps[:, 1, 1], 2 * eps[:, 0, 1]
-    f = E / (1 - nu * nu)
-    stress = np.column_stack([f * (exx + nu * eyy), f * (eyy + nu * exx), f * 0.5 * (1 - nu) * gxy])
+    strain = np.column_stack([eps[:, 0, 0], eps[:, 1, 1], 2 * eps[:, 0, 1]])  # [e_xx, e_yy, g_xy]
+    stress = strain @ _shells.plane_stress(E, nu)[0]  # D is symmetric
     field_ = StressField(problem.nodes, problem.triangles, stress)
     field_.displacement = r.displacement[:, :2]
     return field_

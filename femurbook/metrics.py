@@ -250,13 +250,17 @@ def _lm(landmarks, key, default):
     return np.asarray(v, float) if np.ndim(v) else float(v)
 
 
-def femur_summary(nodes, bars, shells, landmarks, result, load_direction=(-520.0, 0.0, -2445.0)) -> dict:
+def femur_summary(nodes, bars, shells, landmarks, result, load_direction=None) -> dict:
     """The paper's results and the qualitative anatomy, measured on an adapted femur.
 
     Works in the femur frame (origin at the head centre, z along the shaft pointing
     proximally, x medial). ``result`` is an :class:`~femurbook.adaptation.AdaptationResult`.
     Returns a JSON-ready dict (numbers in mm, mm³, strain).
     """
+    if load_direction is None:  # the joint contact force of the paper's Table 1
+        from .femur import TABLE1
+
+        load_direction = TABLE1["joint_contact"]
     nodes = np.asarray(nodes, float)
     bars = np.asarray(bars, np.int64)
     shells = np.asarray(shells, np.int64)
