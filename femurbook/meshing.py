@@ -18,7 +18,7 @@ from .errors import GeometryError, ParameterError
 #: nodes per mm^3 of volume at unit target edge (interior edge), measured on femur meshes
 NODE_DENSITY = 0.65
 #: peak memory of a whole ``femurbook run`` (build, adaptation with the PARDISO backend, output),
-#: measured at 4× the paper scale: 95,953 nodes, 6.3 GB (the paper-scale model, 22,018 nodes,
+#: measured at 4× the paper scale: 95,953 nodes, 6.3 GB (the paper-scale model
 #: peaks at 1.5 GB); beyond it the fill of a 3D sparse factor grows about as n^(4/3)
 MEASURED_NODES, MEASURED_BYTES = 95_953, 6.3e9
 #: largest memory estimate accepted, GB

@@ -25,12 +25,8 @@ installed wins):
 
 ``FEMURBOOK_SOLVER`` (a name or "auto") chooses the default.
 
-Measured on the paper-scale femur (82,401 free DOF, 4.76 M non-zeros, 46 M in the
-factor, 43.7 GFlop per factorisation; 2-core x86-64): one numeric factorisation takes
-2.0 s with "pardiso", 2.9 s with "cholmod" (METIS ordering; 4.9 s with its own AMD),
-9.7–11 s with "feral" and 27 s with "superlu"; one triangular solve 0.03–0.07 s,
-0.12 s, 0.2 s and 0.26 s.  See benchmarks/fe_core.py, benchmarks/scaling.py and
-benchmarks/peer_opensees.py.
+How fast each one is on the femur, and why, is measured in ``benchmarks/`` (results in
+``benchmarks/results/``, summarised in the README): timings belong there, not here.
 
 Re-sizing keeps the sparsity pattern, so for "pardiso", "cholmod" and "feral" the
 symbolic analysis (ordering, elimination tree, supernodes) is kept between calls
@@ -41,16 +37,8 @@ Optional (``reuse=True`` or ``FEMURBOOK_SOLVER_REUSE=1``): solve a re-sized matr
 by conjugate gradients preconditioned with the previous factor, refactorising when
 the residual does not fall fast enough to reach ``PCG_TOL`` within ``PCG_MAX_ITER``
 iterations.  It is off by default: in the adaptation loop the sizes change too much
-between iterations (removals change an area 10⁴-fold) and CG almost never converged
-in time, so it only added work.  Measured on the femur's own states (CHOLMOD factor
-of iteration i − 1 preconditioning K of iteration i, to a residual of 1e-11): 61
-iterations of CG from 61 to 62, where only 181 bars and 13 shells change, and more
-than 100 from 20 to 21, 30 to 31, 40 to 41 and 55 to 56 — each CG step costs a
-pair of triangular solves and a product with K (about 0.05 s with "pardiso"), so
-a fresh factorisation (2 s, about 40 steps' worth) is cheaper.
-A preconditioner factored without the near-zero bars (a third of the work,
-1.0 s instead of 2.0) needs 88–98 CG iterations for the same residual: the
-near-zero bars are what keeps the lateral modes of thin trabeculae stiff.
+between iterations (removals change an area 10⁴-fold) for CG to converge in few steps, so it
+only adds work (``benchmarks/results/``, README).
 
 The object returned by ``factorize`` records how it solved in ``info``
 ("method": "factor" or "pcg", "iterations", "factor_time").
