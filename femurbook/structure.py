@@ -566,6 +566,16 @@ class Structure:
         """Number of DOFs before supports are applied."""
         return self._pattern_data()["total"]
 
+    def free_dof_index(self) -> np.ndarray:
+        """(n, 6) int array: the row of ``stiffness()`` holding each node's DOF
+        ``x y z rx ry rz``, or -1 where that DOF is fixed or absent (rotations at
+        bar-only nodes, z in a plane structure). Free DOFs are numbered node by node."""
+        pat = self._pattern_data()
+        out = np.full((self.n_nodes, 6), -1, dtype=np.int64)
+        has = pat["dof"] >= 0
+        out[has] = pat["free_index"][pat["dof"][has]]
+        return out
+
 
 def _first_duplicate(key: np.ndarray) -> np.ndarray:
     order = np.lexsort(key.T[::-1])

@@ -155,3 +155,22 @@ def test_deterministic():
         return s.solve().displacement
 
     assert np.array_equal(run(), run())
+
+
+def test_free_dof_index_maps_nodes_to_stiffness_rows():
+    # a bar along x fixed at node 0, plus a shell node set: bar-only nodes have no rotations
+    X = np.array([[0.0, 0, 0], [10.0, 0, 0], [10.0, 10, 0], [0.0, 10, 0]])
+    s = Structure(X)
+    s.add_bars([[0, 1], [1, 3]], area=2.0, E=1000.0)
+    s.add_shells([[1, 2, 3]], 0.5)
+    s.fix([0])
+    s.fix([3], "z rx")
+    m = s.free_dof_index()
+    assert m.shape == (4, 6)
+    assert np.all(m[0] == -1)                             # fully fixed
+    assert m[3, 2] == -1 and m[3, 3] == -1 and m[3, 4] >= 0  # fixed subset
+    free = np.sort(m[m >= 0])
+    assert np.array_equal(free, np.arange(s.stiffness().shape[0]))  # a bijection onto the rows
+    # the x-x entry of node 1 gets the bar's EA/L plus the shell's membrane part
+    K = s.stiffness()
+    assert K[m[1, 0], m[1, 0]] > 2.0 * 1000.0 / 10.0
