@@ -206,7 +206,7 @@ def femur_domain(shaft_length: float = 110.0, shaft_width: float = 30.0, neck_sh
     axis leaves at ``neck_shaft_angle_deg`` to the shaft and carries a head of
     ``head_radius`` whose centre is ``offset`` mm medial of the shaft axis; the greater
     trochanter is a lateral lobe rising to about the head centre's height; the union is
-    smoothed with a ``fillet`` (mm), so the neck blends into the shaft (the calcar).  Typical adult values (REFERENCE.md:
+    smoothed with a ``fillet`` (mm), so the neck blends into the shaft (the calcar).  Typical adult values:
     neck-shaft angle 125-130°, offset 40-45 mm, head diameter about 47 mm).
     """
     a = np.radians(180.0 - neck_shaft_angle_deg)  # neck axis from vertical

@@ -19,8 +19,8 @@ import numpy as np
 
 from .errors import GeometryError
 
-#: adult ranges used as sanity checks (REFERENCE.md gives "about" values; these are
-#: the population spread around them)
+#: adult ranges used as sanity checks (typical adult values widened to the spread of
+#: the population around them)
 ADULT_RANGES = {
     "neck_shaft_angle": (115.0, 140.0),
     "anteversion": (0.0, 25.0),

@@ -16,7 +16,8 @@ Everything here is a pure function of arrays, so the 2D crane (bars only) and th
   keep their section, and the effective bar count changes by less than 0.1 %.
 
 Source: Phillips, "Structural optimisation: biomechanics of the femur", Section 2.2;
-the zone values are the project's reading of its Figure 4 (see REFERENCE.md).
+the zone values are the project's reading of its Figure 4 (the text gives only the 250 µε
+resorption limit; chapter 5 explains the reading).
 """
 from __future__ import annotations
 

@@ -230,7 +230,7 @@ def slab_mask(points, point, normal, thickness: float) -> np.ndarray:
 
 
 # ------------------------------------------------------------------ the femur, side by side with the paper
-#: The paper's results (Phillips, Results and Discussion; REFERENCE.md).
+#: The paper's results (Phillips, Results and Discussion).
 PAPER_RESULTS = {
     "iterations": 42,
     "effective_bars": 63682,

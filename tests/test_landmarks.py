@@ -25,9 +25,9 @@ def test_frame_is_right_handed_and_anatomical(femur):
     R = lm["rotation"]
     assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and np.linalg.det(R) == pytest.approx(1.0)
     measures = landmarks.check_ranges(lm)  # adult ranges
-    assert 125 <= measures["neck_shaft_angle"] <= 130  # REFERENCE.md: about 125-130 deg
-    assert 40 <= lm["femoral_offset"] <= 45  # REFERENCE.md: about 40-45 mm
-    assert abs(lm["head_diameter"] - 47) < 2.5  # REFERENCE.md: about 47 mm
+    assert 125 <= measures["neck_shaft_angle"] <= 130  # typical adult: about 125-130 deg
+    assert 40 <= lm["femoral_offset"] <= 45  # typical adult: about 40-45 mm
+    assert abs(lm["head_diameter"] - 47) < 2.5  # LLP26 mean femur: about 47 mm
     # directions: the head is medial of the shaft, the condyles posterior, z proximal
     assert lm["shaft_point"][0] < -30
     assert lm["medial_condyle_posterior"][0] > lm["lateral_condyle_posterior"][0]

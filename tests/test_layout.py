@@ -36,7 +36,7 @@ def test_equilibrium_of_the_optimum():
 
 
 def test_michell_half_wheel_within_two_percent():
-    # REFERENCE.md: V = pi P R / sigma; LP on spacing R/10 measured 1.0093 of it
+    # Michell: V = pi P R / sigma; an LP on spacing R/10 gives 1.0093 of it (our measurement)
     R, P, sigma = 1.0, 1.0, 1.0
     nodes, fixed, load = michell_problem(R, 10, P)
     r = optimise_layout(nodes, all_pairs(nodes), fixed, load, sigma)

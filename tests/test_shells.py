@@ -1,7 +1,6 @@
 """Verification of the flat facet shells (CST / OPT membranes, DKT bending).
 
-Reference values and geometry are those of ../shared/REFERENCE.md, "Finite-element
-benchmarks": MacNeal & Harder (1985) patch tests and straight cantilever,
+Reference values and geometry are those of the published benchmarks: MacNeal & Harder (1985) patch tests and straight cantilever,
 Timoshenko & Woinowsky-Krieger's square plates, the Scordelis–Lo roof. Every solve
 is also checked for global equilibrium (reactions against applied loads).
 """

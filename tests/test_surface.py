@@ -44,7 +44,7 @@ def test_tessellation_closed_genus0_and_volume_converges():
     # chords of a smooth surface: volume error falls as h^2 (factor about 4 per halving)
     e1, e2 = vols[2] - vols[0], vols[2] - vols[1]
     assert 2.5 < e1 / e2 - 1 < 6.0
-    # REFERENCE.md: about 485 cm^3
+    # the tessellated LLP26 mean femur: about 485 cm^3 (our measurement)
     assert abs(vols[2] / 1e3 - 485) < 10
 
 
