@@ -22,7 +22,7 @@ def _cantilever(nx=13, ny=7, load=-12.0):
 
 
 def _tripod(P=30.0):
-    """Statically determinate space truss: apex on three bars (REFERENCE.md tripod, scaled to mm)."""
+    """Statically determinate space truss: apex on three bars (the classic tripod, scaled to mm)."""
     th = np.radians([0, 120, 240])
     nodes = np.vstack([[0, 0, 40.0], np.column_stack([40 * np.cos(th), 40 * np.sin(th), np.zeros(3)])])
     s = Structure(nodes)

@@ -35,7 +35,7 @@ def test_tripod_apex_deflection():
     L, cos_a, P, E, A = np.sqrt(2.0), 1 / np.sqrt(2.0), 1e4, 200e9, 1e-4
     exact = -P * L / (3 * E * A * cos_a**2)
     assert r.displacement[0, 2] == pytest.approx(exact, rel=1e-9)
-    assert r.displacement[0, 2] == pytest.approx(-4.714045e-4, rel=1e-6)  # REFERENCE.md, 7 digits
+    assert r.displacement[0, 2] == pytest.approx(-4.714045e-4, rel=1e-6)  # -P·L/(3·E·A·cos²α), 7 digits
     assert np.allclose(r.displacement[0, :2], 0.0, atol=1e-15)
     # each bar carries a third of the load along its axis: N = -P / (3 cos a)
     assert np.allclose(r.bar_force, -P / (3 * cos_a), rtol=1e-9)
