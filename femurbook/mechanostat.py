@@ -225,6 +225,10 @@ class AdaptationParameters:
     of shells in the same section as the previous iteration; ``effective_change``:
     and the relative change of the effective bar count below this.
     ``max_iterations`` stops a run that does not converge.
+    ``shell_exponent`` p: shells outside the lazy zone get t(i+1) = t(i)·(|ε|/ε(target))^p.
+    The paper's rule is p = 1 (linear, the default); p = 1/2 suits bending-dominated
+    facets, whose surface strain goes as 1/t² (book chapter 5, the optimality-criteria
+    section). Must lie in (0, 1].
     """
 
     mechanostat: Mechanostat = field(default_factory=Mechanostat)
@@ -235,6 +239,7 @@ class AdaptationParameters:
     max_iterations: int = 100
     initial_bar_radius: float = 0.1
     initial_shell_thickness: float = 0.1
+    shell_exponent: float = 1.0
 
     def __post_init__(self):
         if not isinstance(self.mechanostat, Mechanostat):
@@ -257,6 +262,12 @@ class AdaptationParameters:
                 raise ParameterError(f"{name} {v:g} must lie within the limits {lim.minimum:g}-{lim.maximum:g} mm")
         object.__setattr__(self, "initial_bar_radius", r0)
         object.__setattr__(self, "initial_shell_thickness", t0)
+        p = _positive("shell_exponent", self.shell_exponent)
+        if p > 1.0:
+            raise ParameterError(
+                f"shell_exponent must lie in (0, 1], got {p:g}: above 1 the shell update overshoots "
+                "further than the paper's linear rule (1) and diverges for shells in bending")
+        object.__setattr__(self, "shell_exponent", p)
 
     @classmethod
     def paper(cls, **changes) -> "AdaptationParameters":
@@ -332,15 +343,19 @@ def update_bar_radius(radius, strain, params: AdaptationParameters = PAPER) -> n
 
 
 def update_shell_thickness(thickness, strain, params: AdaptationParameters = PAPER) -> np.ndarray:
-    """Shell thicknesses (mm) for the next iteration: t·|ε|/ε(target) outside the lazy zone.
+    """Shell thicknesses (mm) for the next iteration: t·(|ε|/ε(target))^p outside the lazy zone.
 
-    ``strain`` is the largest absolute principal strain on the top or bottom surface.
+    ``strain`` is the largest absolute principal strain on the top or bottom surface;
+    p is ``params.shell_exponent`` (1, the paper's linear rule, by default).
     Clipped to the thickness limits and snapped to the sections; no resorption.
     """
     lim, m = params.shell_thickness, params.mechanostat
     t = lim.snap(np.atleast_1d(thickness))
     e = _strain_like(np.atleast_1d(strain), t.shape[0], "shell")
-    new = np.clip(t * m.area_factor(e), lim.minimum, lim.maximum)
+    factor = m.area_factor(e)
+    if params.shell_exponent != 1.0:
+        factor = factor ** params.shell_exponent
+    new = np.clip(t * factor, lim.minimum, lim.maximum)
     return lim.snap(new)
 
 
