@@ -34,7 +34,7 @@ def mechanostat_zones(mechanostat: Mechanostat = PAPER.mechanostat, ax=None, str
         ax.axvspan(a * ue, b * ue, color=ZONE_COLOURS[name], alpha=0.18, lw=0)
         ax.text(np.sqrt(a * b) * ue, 0.04, name if name != "dead" else "dead\nzone", ha="center", va="bottom",
                 transform=ax.get_xaxis_transform(), fontsize=9, color=ZONE_COLOURS[name])
-    for value, label, style in ((m.target_strain, "target", "-"), (m.yield_strain, "yield", ":"),
+    for value, label, style in ((m.target_strain, "target", "-"), (m.yield_strain, "microdamage", ":"),
                                 (m.fracture_strain, "fracture", ":")):
         if lo < value < hi:
             ax.axvline(value * ue, color="k", ls=style, lw=1)
