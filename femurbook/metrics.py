@@ -633,7 +633,7 @@ def bar_groups_null(nodes, bars, area, strain, active=None, region=None, referen
 NULL_MARGINS = {"angle_deg": 10.0, "wards_ratio_factor": 0.9}
 
 
-def anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction=(-520.0, 0.0, -2445.0),
+def anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction=None,
                         shuffles: int = 20, seed: int = 0, margins: dict = NULL_MARGINS) -> dict:
     """Every anatomy check of :func:`femur_summary` against its null model.
 
@@ -652,8 +652,13 @@ def anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction=(
     * ``principal_tensile``: tensile bars of the neck against the neck axis (the arch
       over the neck): below by ``angle_deg``.
 
+    ``load_direction``: the joint contact force (default: the paper's Table 1).
     Shuffles are seeded: the same inputs give the same verdicts.
     """
+    if load_direction is None:
+        from .femur import TABLE1
+
+        load_direction = TABLE1["joint_contact"]
     nodes = np.asarray(nodes, float)
     bars = np.asarray(bars, np.int64)
     eff = result.effective
