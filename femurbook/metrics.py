@@ -613,16 +613,18 @@ def bar_groups_null(nodes, bars, area, strain, active=None, region=None, referen
         raise FemurbookError(f"strain must have one value per bar ({m}), got shape {e.shape}")
     if active is not None:
         vol = np.where(np.asarray(active, bool), vol, 0.0)
-    observed = bar_groups(nodes, bars, vol / L, e, region=keep, reference=reference)
-    # shuffle volume and sign together: encode the sign in the permuted index
+    # only the region's bars take part: work on them alone
     sel = np.flatnonzero(keep)
+    nodes = _xyz(nodes, "nodes")
+    sub = np.asarray(bars, dtype=np.int64).reshape(-1, 2)[sel]
+    v_sel, e_sel, L_sel = vol[sel], e[sel], L[sel]
+    observed = bar_groups(nodes, sub, v_sel / L_sel, e_sel, reference=reference)
+    # shuffle volume and sign together, over the region's bars
     rng = np.random.default_rng(seed)
     null = {"tension": [], "compression": []}
     for _ in range(int(shuffles)):
-        perm = sel[rng.permutation(sel.size)]
-        v_k, e_k = vol.copy(), e.copy()
-        v_k[sel], e_k[sel] = vol[perm], e[perm]
-        g = bar_groups(nodes, bars, v_k / L, e_k, region=keep, reference=reference)
+        perm = rng.permutation(sel.size)
+        g = bar_groups(nodes, sub, v_sel[perm] / L_sel, e_sel[perm], reference=reference)
         for name in null:
             null[name].append(g[name]["mean_angle_deg"])
     return dict(observed=observed, null_angles_deg={k: np.array(v) for k, v in null.items()})
