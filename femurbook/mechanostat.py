@@ -62,7 +62,9 @@ class Mechanostat:
     the lazy zone (bounds included) nothing changes, above ``lazy_zone[1]`` bone is
     added. ``regeneration_strain`` is the strain a *near-zero* bar must exceed to
     come back at the minimum size. ``yield_strain`` and ``fracture_strain`` are for
-    reference only (drawn in Figure 4, not used by the rule).
+    reference only (drawn in Figure 4, not used by the rule); the paper's figure labels
+    3000 µε "yield", which is Frost's microdamage threshold, not the tissue's yield strain
+    (about 0.6-0.8 %).
     """
 
     target_strain: float = 1250e-6
