@@ -5,7 +5,8 @@
     femurbook run --resume             # continue an interrupted run in the same folder
 
 Writes to ``--out`` (default ``femurbook-results/``): ``summary.json``, ``history.csv``,
-the figures as PNG, the converged model (``converged.npz``, ``converged.vtu``) and
+the figures as PNG, a 3D picture (``femur_3d.png``) and an animation of the adaptation
+(``adaptation.gif``), the converged model (``converged.npz``, ``converged.vtu``) and
 ``results.md`` (our numbers next to the paper's). A folder that holds another run's
 results is never overwritten unless ``--force`` is given. The same steps are available
 from Python as :func:`run_femur` (chapter 6 uses it).
@@ -29,7 +30,8 @@ from .mechanostat import PAPER, AdaptationParameters
 #: Files a run writes; a folder holding any of them is "another run's folder".
 RUN_FILES = ("run.json", "summary.json", "history.csv", "checkpoint.npz", "converged.npz", "converged.vtu",
              "results.md", "fig4_mechanostat_zones.png", "fig5_coronal_slices.png",
-             "fig6_tension_compression.png", "convergence.png", "cortical_thickness.png")
+             "fig6_tension_compression.png", "convergence.png", "cortical_thickness.png",
+             "femur_3d.png", "adaptation.gif")
 FIGURE5_STATES = (0, 1, 5, -1)
 
 
@@ -161,12 +163,14 @@ def figures(out: Path, model, result: AdaptationResult) -> list[str]:
 
 def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=None, resume: bool = False,
               force: bool = False, progress: bool = True, params: AdaptationParameters = PAPER, model=None,
-              make_figures: bool = True, log=print) -> dict:
+              make_figures: bool = True, log=print, render_3d: bool = True) -> dict:
     """Build the femur, adapt it to convergence, measure it and write everything to ``out``.
 
     ``model``: an already built model (anything with the attributes of
     ``femurbook.femur.build_model``'s result); otherwise one is built at ``edge``
-    (``quick``: the coarse preview mesh). Returns the summary dict (also in summary.json).
+    (``quick``: the coarse preview mesh). ``render_3d``: also the 3D picture and the animation
+    (:mod:`femurbook.render`; skipped with a one-line note where there is no OpenGL).
+    Returns the summary dict (also in summary.json).
     """
     from .metrics import PAPER_RESULTS, femur_summary, paper_table
 
@@ -212,17 +216,27 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     write_vtu(out / "converged.vtu", model.nodes, model.bars, model.shells, result)
     if make_figures:
         summary["figures"] = figures(out, model, result)
+    if make_figures and render_3d:
+        from . import render
+
+        summary["render_3d"] = render.run_outputs(out, model, result, log=log)
     summary["time_split_s"] = time_split(result.history, t_build, getattr(model, "info", {}),
                                           time.perf_counter() - t_out)
     summary["wall_time_s"] = time.perf_counter() - t0
     _write_text(out / "results.md", "# femurbook run against the paper\n\n" + result.message() + "\n\n"
-                + paper_table(summary) + "\n")
+                + paper_table(summary) + "\n" + _render_md(summary))
     _write_text(out / "summary.json", json.dumps(summary, indent=2, default=_json_default))
     split = summary["time_split_s"]
     log("time: " + ", ".join(f"{k} {v:.1f} s" for k, v in split.items() if k != "mesh") + (
         f" (mesh {split['mesh']:.1f} s of the build)" if "mesh" in split else ""))
     log(f"results written to {out}/ in {summary['wall_time_s']:.0f} s")
     return summary
+
+
+def _render_md(summary) -> str:
+    from .render import results_md
+
+    return ("\n" + results_md(summary["render_3d"])) if summary.get("render_3d") else ""
 
 
 def time_split(history, t_build: float, model_info: dict, t_output: float) -> dict:
@@ -262,7 +276,8 @@ def _parser():
     r.add_argument("--out", default="femurbook-results", help="output folder (default femurbook-results/)")
     r.add_argument("--force", action="store_true", help="overwrite another run's results in --out")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
-    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    r.add_argument("--no-figures", action="store_true", help="skip the PNG figures (and the 3D ones)")
+    r.add_argument("--no-3d", action="store_true", help="skip the 3D picture and the animation")
     return p
 
 
@@ -273,7 +288,8 @@ def main(argv=None) -> int:
             if args.edge is not None and not (np.isfinite(args.edge) and args.edge > 0):
                 raise FemurbookError(f"--edge must be a positive length in mm, got {args.edge}")
             run_femur(out=args.out, edge=args.edge, quick=args.quick, max_iter=args.max_iter, resume=args.resume,
-                      force=args.force, progress=not args.no_progress, make_figures=not args.no_figures)
+                      force=args.force, progress=not args.no_progress, make_figures=not args.no_figures,
+                      render_3d=not args.no_3d)
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2
