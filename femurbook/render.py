@@ -91,10 +91,27 @@ def _probe(timeout: float = 120.0) -> str | None:
         return None
     if "femurbook-render-blank" in p.stdout:
         return "a test render came back blank (OpenGL works but draws nothing)"
-    last = [ln for ln in (p.stderr or "").strip().splitlines() if ln.strip()]
-    why = last[-1].strip()[:160] if last else f"exit status {p.returncode}"
-    return (f"no usable OpenGL for off-screen rendering ({why}); on a Debian/Ubuntu server "
-            "install libegl1 or libosmesa6")
+    return ("no usable OpenGL for off-screen rendering (" + _why(p.returncode, p.stderr)
+            + "); on a Debian/Ubuntu server install libegl1 or libosmesa6")
+
+
+def _why(returncode: int, stderr: str) -> str:
+    """What a failed test render said: how it ended and VTK's last warning or error."""
+    import re
+    import signal
+
+    if returncode < 0:
+        try:
+            how = f"the test render crashed with {signal.Signals(-returncode).name}"
+        except ValueError:
+            how = f"the test render was killed by signal {-returncode}"
+    else:
+        how = f"the test render exited with status {returncode}"
+    text = re.sub(r"\x1b\[[0-9;]*m", "", stderr or "")
+    rows = [ln for ln in text.splitlines() if ln.strip()]
+    vtk = [ln.split("| ", 1)[1].strip() for ln in rows if "WARN|" in ln or "ERR|" in ln]
+    last = (vtk or [ln.strip() for ln in rows] or [""])[-1]
+    return how + (f": {last[:150]}" if last else "")
 
 
 def unavailable(refresh: bool = False) -> str | None:
@@ -247,12 +264,12 @@ class Scene:
                  minimum="default", window_size=(600, 720), cortex_opacity=1.0, scalar_bars=True, title=None,
                  antialias=True):
         self.pv = _pv()
+        if view not in VIEWS:
+            raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
         if minimum == "default":  # faint lines inside a cut; from outside the cortex hides them
             minimum = "hide" if (VIEW_CUTS[view] if cut == "default" else cut) is None else "faint"
         if minimum not in ("faint", "hide", "tube"):
             raise FemurbookError(f"minimum must be 'faint', 'hide' or 'tube', got {minimum!r}")
-        if view not in VIEWS:
-            raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
         self.nodes = np.asarray(nodes, float)
         if self.nodes.ndim != 2 or self.nodes.shape[1] != 3:
             raise FemurbookError(f"nodes must be an (n, 3) array of coordinates in mm, got shape {self.nodes.shape}")

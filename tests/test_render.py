@@ -1,0 +1,176 @@
+"""3D rendering off screen: geometry of the tubes and cuts, pictures that are not blank and
+that change with the state, the animation, the widget viewer, and a machine without OpenGL."""
+import os
+
+import numpy as np
+import pytest
+
+from _toy_femur import ToyFemur
+from femurbook import render
+from femurbook.adaptation import adapt
+from femurbook.mechanostat import NEAR_ZERO, PAPER
+
+SIZE = (160, 200)  # (width, height) of a test picture, px
+
+
+@pytest.fixture(scope="module")
+def gl():
+    reason = render.unavailable()
+    assert reason is None, f"off-screen rendering must work in CI: {reason}"
+
+
+@pytest.fixture(scope="module")
+def toy_run():
+    model = ToyFemur()
+    result = adapt(model.structure(), PAPER.replace(max_iterations=6), model.bar_radius, model.shell_thickness,
+                   progress=False)
+    return model, result
+
+
+def _foreground(img):
+    """Fraction of pixels that are not the white background."""
+    return float(np.any(img != 255, axis=2).mean())
+
+
+# ------------------------------------------------------------------ geometry (no OpenGL needed beyond PyVista)
+def test_tubes_are_prisms_of_the_bar_radius(gl):
+    nodes = np.array([[0.0, 0, 0], [10.0, 0, 0], [0, 0, 5.0], [3.0, 4.0, 5.0]])
+    bars = np.array([[0, 1], [2, 3]])
+    r = np.array([0.5, 1.25])
+    mesh = render.tubes(nodes, bars, r, n_sides=8)
+    assert mesh.n_cells == 2 * 8 and mesh.n_points == 2 * 2 * 8
+    pts = np.asarray(mesh.points).reshape(2, 2, 8, 3)
+    for b, (i, j) in enumerate(bars):
+        a, c = nodes[i], nodes[j]
+        d = (c - a) / np.linalg.norm(c - a)
+        for end, centre in ((0, a), (1, c)):
+            off = pts[b, end] - centre
+            np.testing.assert_allclose(off @ d, 0.0, atol=1e-12)                  # ring square to the bar
+            np.testing.assert_allclose(np.linalg.norm(off, axis=1), r[b], rtol=1e-12)  # at the bar's radius
+    np.testing.assert_array_equal(mesh.cell_data["radius_mm"], np.repeat(r, 8))
+
+
+def test_coronal_cut_keeps_the_posterior_half(gl, toy_run):
+    model, result = toy_run
+    sc = render.Scene(model.nodes, model.bars, model.shells, model.landmarks, view="coronal", region="whole",
+                      window_size=SIZE)
+    c, n = render.cut_plane(model.landmarks)
+    mid = 0.5 * (model.nodes[model.bars[:, 0]] + model.nodes[model.bars[:, 1]])
+    side = (mid - c) @ n
+    np.testing.assert_array_equal(sc.bar_sel, np.flatnonzero(side <= 0))
+    assert 0.3 < len(sc.bar_sel) / len(model.bars) < 0.7
+    sc.close()
+
+
+# ------------------------------------------------------------------ pictures
+def test_render_has_the_size_asked_and_is_not_blank(gl, toy_run, tmp_path):
+    model, result = toy_run
+    img = render.render_result(model, result, -1, path=tmp_path / "f.png", panel=SIZE, region="whole")
+    assert img.shape == (SIZE[1], 4 * SIZE[0], 3) and img.dtype == np.uint8
+    import imageio.v3 as iio
+
+    np.testing.assert_array_equal(iio.imread(tmp_path / "f.png")[..., :3], img)
+    for k in range(4):  # every view shows the femur, none fills the frame
+        frac = _foreground(img[:, k * SIZE[0]:(k + 1) * SIZE[0]])
+        assert 0.05 < frac < 0.9, (render.VIEWS, k, frac)
+
+
+def test_base_and_converged_states_look_different(gl, toy_run):
+    model, result = toy_run
+    assert result.iterations >= 2
+    with render.Scene(model.nodes, model.bars, model.shells, model.landmarks, view="coronal", region="whole",
+                      window_size=SIZE, scalar_bars=False) as sc:
+        base = sc.set_state(result.bar_sections[0], result.shell_sections[0]).image()
+        shown0 = dict(sc.shown)
+        last = sc.set_state(result.bar_sections[-1], result.shell_sections[-1]).image()
+        shown1 = dict(sc.shown)
+        again = sc.set_state(result.bar_sections[0], result.shell_sections[0]).image()
+    # state 0: every bar at the minimum section, drawn faint; converged: tubes, removed bars hidden
+    assert shown0["tubes"] == 0 and shown1["tubes"] > 0
+    kept = result.bar_sections[-1][sc.bar_sel]
+    assert shown1["tubes"] == np.count_nonzero(kept > 0) and shown1["faint"] == np.count_nonzero(kept == 0)
+    changed = np.any(base != last, axis=2).mean()
+    assert changed > 0.02, changed
+    np.testing.assert_array_equal(base, again)  # the same state draws the same picture
+
+
+def test_bad_arguments_are_clear(gl, toy_run):
+    model, result = toy_run
+    with pytest.raises(render.FemurbookError, match="unknown view"):
+        render.Scene(model.nodes, model.bars, view="lateral-oblique")
+    with pytest.raises(render.FemurbookError, match="cut must be"):
+        render.Scene(model.nodes, model.bars, cut="sagittal")
+    with pytest.raises(render.FemurbookError, match="refer to node"):
+        render.Scene(model.nodes[:10], model.bars)
+    with render.Scene(model.nodes, model.bars, window_size=SIZE) as sc:
+        with pytest.raises(render.FemurbookError, match="entries for"):
+            sc.set_state(result.bar_sections[-1][:-1])
+    with pytest.raises(render.FemurbookError, match="GIF"):
+        render.animation(model, result, "movie.mp4")
+
+
+def test_animation_has_one_frame_per_state(gl, toy_run, tmp_path):
+    model, result = toy_run
+    path = render.animation(model, result, tmp_path / "a.gif", window_size=SIZE, region="whole")
+    import imageio.v3 as iio
+
+    frames = iio.imread(path, index=None)
+    assert frames.shape[:3] == (len(result.bar_sections), SIZE[1], SIZE[0])
+    assert np.any(frames[0] != frames[-1])
+    assert path.stat().st_size < 2e6
+
+
+def test_widget_viewer_turns_the_femur(gl, toy_run):
+    pytest.importorskip("ipywidgets")
+    model, result = toy_run
+    v = render.interactive(model.nodes, model.bars, result.bar_sections[-1], model.shells, result.shell_sections[-1],
+                           model.landmarks, backend="widget", window_size=SIZE, region="whole")
+    first = v.image.value
+    assert first[:8] == b"\x89PNG\r\n\x1a\n"
+    v.turn.value = 90
+    assert v.image.value != first
+    v.view.value = "head"
+    assert v.scene.view == "head" and v.image.value != first
+    v.close()
+
+
+# ------------------------------------------------------------------ no OpenGL
+def _no_gl_libraries(tmp_path):
+    """A library folder that shadows every OpenGL, EGL and OSMesa library with an empty file:
+    a test render in a process that searches it first finds no OpenGL at all."""
+    d = tmp_path / "no-gl"
+    d.mkdir()
+    for name in ("libEGL.so.1", "libEGL.so", "libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so", "libGL.so.1",
+                 "libGL.so", "libGLX.so.0", "libGLX.so", "libOpenGL.so.0", "libOpenGL.so", "libX11.so.6"):
+        (d / name).write_bytes(b"")
+    return d
+
+
+@pytest.mark.skipif(not os.uname().sysname == "Linux", reason="library search paths are Linux's")
+def test_missing_opengl_is_reported_and_the_run_still_finishes(tmp_path, monkeypatch, toy_run):
+    import femurbook.cli as cli
+
+    monkeypatch.setenv("LD_LIBRARY_PATH", str(_no_gl_libraries(tmp_path)))
+    monkeypatch.setattr(render, "_STATUS", {})
+    reason = render.unavailable()
+    assert reason and reason.startswith("no usable OpenGL") and "libosmesa6" in reason and "\n" not in reason
+    with pytest.raises(render.RenderUnavailable, match="3D rendering is not available"):
+        render.Scene(np.zeros((2, 3)), np.array([[0, 1]]))
+    lines = []
+    model, _ = toy_run
+    monkeypatch.setattr(cli, "build_femur", lambda edge=None, quick=False: model)
+    s = cli.run_femur(tmp_path / "res", progress=False, max_iter=2, log=lines.append)
+    said = [ln for ln in lines if "3D" in ln]
+    assert len(said) == 1 and "skipped" in said[0] and reason in said[0]
+    assert s["render_3d"] == {"files": [], "skipped": reason}
+    assert not (tmp_path / "res" / render.PICTURE).exists()
+    assert "no 3D files" in (tmp_path / "res" / "results.md").read_text()
+    assert (tmp_path / "res" / "fig5_coronal_slices.png").exists()  # the rest of the run is complete
+
+
+def test_missing_pyvista_is_reported(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pyvista", None)
+    monkeypatch.setattr(render, "_STATUS", {})
+    assert "PyVista is not installed" in render.unavailable()
