@@ -367,7 +367,7 @@ class Scene:
         self.shown = {"tubes": len(big), "faint": len(small)}
         self._show("faint", lines(self.nodes, self.bars[small]) if len(small) else pv.PolyData(),
                    color=FAINT_COLOUR, line_width=1.0, lighting=False)
-        sb = dict(title="bar radius (mm)", fmt="%.1f", position_x=0.05, position_y=0.02, width=0.4,
+        sb = dict(title="bar radius (mm)", fmt="%.1f", position_x=0.15, position_y=0.11, width=0.7, height=0.04,
                   color="black", n_labels=3, title_font_size=14, label_font_size=12)
         self._show("bars", tubes(self.nodes, self.bars[big], self.params.bar_radius.size_of(bs[big])),
                    scalars="radius_mm", cmap=BAR_CMAP, clim=(0.0, self.rmax), smooth_shading=True,
@@ -377,7 +377,7 @@ class Scene:
             if ts.reshape(-1).shape != (len(self.shells),):
                 raise FemurbookError(f"shell_sections has {ts.size} entries for {len(self.shells)} shells")
             t = self.params.shell_thickness.size_of(ts.reshape(-1)[self.shell_sel])
-            sc = dict(title="cortex thickness (mm)", fmt="%.0f", position_x=0.55, position_y=0.02, width=0.4,
+            sc = dict(title="cortex thickness (mm)", fmt="%.0f", position_x=0.15, position_y=0.02, width=0.7, height=0.04,
                       color="black", n_labels=3, title_font_size=14, label_font_size=12)
             self._show("cortex", cortex(self.nodes, self.shells[self.shell_sel], t),
                        scalars="thickness_mm", cmap=CORTEX_CMAP, clim=(0.0, self.tmax),
@@ -572,7 +572,7 @@ class Viewer:
     It needs nothing but ipywidgets, so it also runs (with its defaults) in the test run."""
 
     def __init__(self, nodes, bars, bar_sections, shells=None, shell_sections=None, landmarks=None, *,
-                 view="coronal", window_size=(520, 600), **scene_kw):
+                 view="coronal", cut="default", window_size=(520, 600), **scene_kw):
         import ipywidgets as w
 
         self._args = (nodes, bars, shells, landmarks)
@@ -582,7 +582,7 @@ class Viewer:
         self.image = w.Image(format="png")
         self.view = w.Dropdown(options=list(VIEWS), value=view, description="view")
         self.cut = w.Dropdown(options=[("as the view", "default"), ("none", None), ("coronal half", "coronal"),
-                                       ("coronal slab", "slab")], value="default", description="cut")
+                                       ("coronal slab", "slab")], value=cut, description="cut")
         self.turn = w.IntSlider(0, min=-180, max=180, step=10, description="turn (°)")
         self.tilt = w.IntSlider(0, min=-80, max=80, step=10, description="tilt (°)")
         self.view.observe(self._rebuild, "value")
