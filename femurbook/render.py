@@ -446,11 +446,11 @@ def render(nodes, bars, bar_sections, shells=None, shell_sections=None, landmark
 
 def write_png(path, img) -> Path:
     """Write an image array as PNG, atomically."""
-    import imageio.v3 as iio
+    from PIL import Image
 
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    iio.imwrite(tmp, np.asarray(img, np.uint8))
+    Image.fromarray(np.ascontiguousarray(img, np.uint8)).save(tmp, format="PNG")
     os.replace(tmp, path)
     return path
 
@@ -468,8 +468,6 @@ def animation(model, result, path, *, view="coronal", states=None, window_size=(
               hold: float = 1.5, progress=None, **scene_kw) -> Path:
     """An animated GIF of the adaptation: one frame per saved state of ``result`` (all by
     default), the last held for ``hold`` s. Returns the path."""
-    import imageio.v3 as iio
-
     if not str(path).lower().endswith(".gif"):
         raise FemurbookError(f"the animation is written as GIF; give a .gif path, not {path}")
     states = range(len(result.bar_sections)) if states is None else states
@@ -490,9 +488,21 @@ def animation(model, result, path, *, view="coronal", states=None, window_size=(
     durations[-1] = 1000.0 * hold
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.gif")
-    iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=durations, loop=0)
+    write_gif(tmp, frames, durations)
     os.replace(tmp, path)
     return path
+
+
+def write_gif(path, frames, durations_ms) -> None:
+    """Frames (h, w, 3) uint8 as a looping GIF: one 255-colour palette for all of them, taken
+    from the first and the last frame (a palette per frame would be slower and larger)."""
+    from PIL import Image
+
+    ref = Image.fromarray(np.concatenate([frames[0], frames[-1]], axis=0)).quantize(
+        colors=255, method=Image.Quantize.FASTOCTREE)
+    pal = [Image.fromarray(np.ascontiguousarray(f)).quantize(palette=ref, dither=Image.Dither.NONE) for f in frames]
+    pal[0].save(path, format="GIF", save_all=True, append_images=pal[1:], duration=list(durations_ms), loop=0,
+                optimize=False)
 
 
 # ------------------------------------------------------------------ what femurbook run writes
@@ -548,9 +558,13 @@ def results_md(info: dict | None) -> str:
 # ------------------------------------------------------------------ turning it round in Jupyter
 def png_bytes(img) -> bytes:
     """An image array as PNG bytes (for an ``ipywidgets.Image`` or ``IPython.display.Image``)."""
-    import imageio.v3 as iio
+    import io
 
-    return iio.imwrite("<bytes>", np.asarray(img, np.uint8), extension=".png")
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(img, np.uint8)).save(buf, format="PNG")
+    return buf.getvalue()
 
 
 def _front_end_backend() -> str:

@@ -27,6 +27,14 @@ def toy_run():
     return model, result
 
 
+def _read(path):
+    """All frames of an image file as an (n, h, w, 3) uint8 array."""
+    from PIL import Image, ImageSequence
+
+    with Image.open(path) as im:
+        return np.stack([np.asarray(f.convert("RGB")) for f in ImageSequence.Iterator(im)])
+
+
 def _foreground(img):
     """Fraction of pixels that are not the white background."""
     return float(np.any(img != 255, axis=2).mean())
@@ -67,9 +75,7 @@ def test_render_has_the_size_asked_and_is_not_blank(gl, toy_run, tmp_path):
     model, result = toy_run
     img = render.render_result(model, result, -1, path=tmp_path / "f.png", panel=SIZE, region="whole")
     assert img.shape == (SIZE[1], 4 * SIZE[0], 3) and img.dtype == np.uint8
-    import imageio.v3 as iio
-
-    np.testing.assert_array_equal(iio.imread(tmp_path / "f.png")[..., :3], img)
+    np.testing.assert_array_equal(_read(tmp_path / "f.png")[0], img)
     for k in range(4):  # every view shows the femur, none fills the frame
         frac = _foreground(img[:, k * SIZE[0]:(k + 1) * SIZE[0]])
         assert 0.05 < frac < 0.9, (render.VIEWS, k, frac)
@@ -112,9 +118,7 @@ def test_bad_arguments_are_clear(gl, toy_run):
 def test_animation_has_one_frame_per_state(gl, toy_run, tmp_path):
     model, result = toy_run
     path = render.animation(model, result, tmp_path / "a.gif", window_size=SIZE, region="whole")
-    import imageio.v3 as iio
-
-    frames = iio.imread(path, index=None)
+    frames = _read(path)
     assert frames.shape[:3] == (len(result.bar_sections), SIZE[1], SIZE[0])
     assert np.any(frames[0] != frames[-1])
     assert path.stat().st_size < 2e6
@@ -174,3 +178,24 @@ def test_missing_pyvista_is_reported(monkeypatch):
     monkeypatch.setitem(sys.modules, "pyvista", None)
     monkeypatch.setattr(render, "_STATUS", {})
     assert "PyVista is not installed" in render.unavailable()
+
+
+def test_run_writes_the_picture_and_the_animation(gl, tmp_path, monkeypatch, toy_run):
+    import femurbook.cli as cli
+
+    model, _ = toy_run
+    monkeypatch.setattr(cli, "build_femur", lambda edge=None, quick=False: model)
+    s = cli.run_femur(tmp_path / "res", progress=False, max_iter=3, log=lambda *a: None)
+    out = tmp_path / "res"
+    info = s["render_3d"]
+    assert info["skipped"] is None and info["files"] == [render.PICTURE, render.ANIMATION]
+    assert len(_read(out / render.ANIMATION)) == s["iterations"] + 1 == info["animation_frames"]
+    picture = _read(out / render.PICTURE)[0]
+    assert picture.shape[1] == 4 * picture.shape[0] * 480 // 600 and _foreground(picture) > 0.05
+    md = (out / "results.md").read_text()
+    assert f"`{render.PICTURE}`" in md and f"`{render.ANIMATION}`" in md
+    for f in out.iterdir():   # the picture alone marks the folder as a run's
+        if f.name != render.PICTURE:
+            f.unlink()
+    with pytest.raises(cli.FemurbookError, match="already holds"):
+        cli.prepare_folder(out)
