@@ -3,8 +3,8 @@ animation of the adaptation.
 
 Bars are drawn as tubes of their own radius (mm), coloured by it; removed (near-zero)
 bars are hidden and bars at the minimum section are drawn as faint lines, or hidden,
-or as tubes (``minimum="faint" | "hide" | "tube"``; by default faint inside a cut and
-hidden from outside, where the cortex covers them). The cortex is a surface coloured
+or as tubes (``minimum="faint" | "hide" | "tube"``; hidden by default: at paper scale
+they outnumber the others and veil the architecture). The cortex is a surface coloured
 by shell thickness (mm). A ``cut`` opens the femur so the inside shows: ``"coronal"``
 keeps the posterior half behind the frontal plane through the head centre and the shaft
 axis (the plane of the paper's Figure 5), ``"slab"`` a slab of that plane ``width`` mm
@@ -48,7 +48,7 @@ BAR_CMAP = "inferno_r"
 CORTEX_CMAP = "viridis"
 LOAD_COLOUR = "#d62728"
 SUPPORT_COLOUR = "#555555"
-FAINT_COLOUR = "#c8c8c8"
+FAINT_COLOUR = "#d4d4d4"
 
 
 class RenderUnavailable(FemurbookError):
@@ -261,13 +261,11 @@ class Scene:
 
     def __init__(self, nodes, bars, shells=None, landmarks=None, *, view="anterior", cut="default",
                  region="proximal", width=5.0, loads=None, fixed=None, params: AdaptationParameters = PAPER,
-                 minimum="default", window_size=(600, 720), cortex_opacity=1.0, scalar_bars=True, title=None,
+                 minimum="hide", window_size=(600, 720), cortex_opacity=1.0, scalar_bars=True, title=None,
                  antialias=True):
         self.pv = _pv()
         if view not in VIEWS:
             raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
-        if minimum == "default":  # faint lines inside a cut; from outside the cortex hides them
-            minimum = "hide" if (VIEW_CUTS[view] if cut == "default" else cut) is None else "faint"
         if minimum not in ("faint", "hide", "tube"):
             raise FemurbookError(f"minimum must be 'faint', 'hide' or 'tube', got {minimum!r}")
         self.nodes = np.asarray(nodes, float)
@@ -367,7 +365,7 @@ class Scene:
         self.shown = {"tubes": len(big), "faint": len(small)}
         self._show("faint", lines(self.nodes, self.bars[small]) if len(small) else pv.PolyData(),
                    color=FAINT_COLOUR, line_width=1.0, lighting=False)
-        sb = dict(title="bar radius (mm)", fmt="%.1f", position_x=0.15, position_y=0.11, width=0.7, height=0.04,
+        sb = dict(title="bar radius (mm)", fmt="%.1f", position_x=0.03, position_y=0.12, width=0.42, height=0.05,
                   color="black", n_labels=3, title_font_size=14, label_font_size=12)
         self._show("bars", tubes(self.nodes, self.bars[big], self.params.bar_radius.size_of(bs[big])),
                    scalars="radius_mm", cmap=BAR_CMAP, clim=(0.0, self.rmax), smooth_shading=True,
@@ -377,7 +375,7 @@ class Scene:
             if ts.reshape(-1).shape != (len(self.shells),):
                 raise FemurbookError(f"shell_sections has {ts.size} entries for {len(self.shells)} shells")
             t = self.params.shell_thickness.size_of(ts.reshape(-1)[self.shell_sel])
-            sc = dict(title="cortex thickness (mm)", fmt="%.0f", position_x=0.15, position_y=0.02, width=0.7, height=0.04,
+            sc = dict(title="cortex thickness (mm)", fmt="%.0f", position_x=0.03, position_y=0.02, width=0.42, height=0.05,
                       color="black", n_labels=3, title_font_size=14, label_font_size=12)
             self._show("cortex", cortex(self.nodes, self.shells[self.shell_sel], t),
                        scalars="thickness_mm", cmap=CORTEX_CMAP, clim=(0.0, self.tmax),
@@ -478,7 +476,7 @@ def animation(model, result, path, *, view="coronal", states=None, window_size=(
     with Scene(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), view=view,
                window_size=window_size, params=result.params, **scene_kw) as sc:
         for i in states:
-            text = f"iteration {i}" if i else "base model (iteration 0)"
+            text = f"iteration {i}" if i else "base model: every bar at the minimum radius"
             if eff is not None and i < len(eff):
                 text += f"\n{int(eff[i]):,} effective bars"
             frames.append(sc.set_state(result.bar_sections[i], result.shell_sections[i], text=text).image())

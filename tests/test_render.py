@@ -85,7 +85,7 @@ def test_base_and_converged_states_look_different(gl, toy_run):
     model, result = toy_run
     assert result.iterations >= 2
     with render.Scene(model.nodes, model.bars, model.shells, model.landmarks, view="coronal", region="whole",
-                      window_size=SIZE, scalar_bars=False) as sc:
+                      window_size=SIZE, scalar_bars=False, minimum="faint") as sc:
         base = sc.set_state(result.bar_sections[0], result.shell_sections[0]).image()
         shown0 = dict(sc.shown)
         last = sc.set_state(result.bar_sections[-1], result.shell_sections[-1]).image()
