@@ -49,6 +49,8 @@ CORTEX_CMAP = "viridis"
 LOAD_COLOUR = "#d62728"
 SUPPORT_COLOUR = "#555555"
 FAINT_COLOUR = "#d4d4d4"
+_SCALAR_BAR = dict(position_x=0.03, width=0.42, height=0.05, color="black", n_labels=3, title_font_size=14,
+                   label_font_size=12)
 
 
 class RenderUnavailable(FemurbookError):
@@ -187,9 +189,12 @@ def cortex(nodes, shells, thickness):
     pv = _pv()
     sh = np.asarray(shells, np.int64).reshape(-1, 3)
     if len(sh) == 0:
-        return pv.PolyData()
+        empty = pv.PolyData()
+        empty.cell_data["thickness_mm"] = np.zeros(0)
+        return empty
     used, inv = np.unique(sh, return_inverse=True)
-    mesh = pv.PolyData(np.asarray(nodes, float)[used], np.hstack([np.full((len(sh), 1), 3), inv.reshape(-1, 3)]).ravel())
+    faces = np.hstack([np.full((len(sh), 1), 3), inv.reshape(-1, 3)]).ravel()
+    mesh = pv.PolyData(np.asarray(nodes, float)[used], faces)
     mesh.cell_data["thickness_mm"] = np.asarray(thickness, float).reshape(-1)
     return mesh
 
@@ -365,8 +370,7 @@ class Scene:
         self.shown = {"tubes": len(big), "faint": len(small)}
         self._show("faint", lines(self.nodes, self.bars[small]) if len(small) else pv.PolyData(),
                    color=FAINT_COLOUR, line_width=1.0, lighting=False)
-        sb = dict(title="bar radius (mm)", fmt="%.1f", position_x=0.03, position_y=0.12, width=0.42, height=0.05,
-                  color="black", n_labels=3, title_font_size=14, label_font_size=12)
+        sb = dict(_SCALAR_BAR, title="bar radius (mm)", fmt="%.1f", position_y=0.12)
         self._show("bars", tubes(self.nodes, self.bars[big], self.params.bar_radius.size_of(bs[big])),
                    scalars="radius_mm", cmap=BAR_CMAP, clim=(0.0, self.rmax), smooth_shading=True,
                    show_scalar_bar=self.scalar_bars, scalar_bar_args=sb)
@@ -375,8 +379,7 @@ class Scene:
             if ts.reshape(-1).shape != (len(self.shells),):
                 raise FemurbookError(f"shell_sections has {ts.size} entries for {len(self.shells)} shells")
             t = self.params.shell_thickness.size_of(ts.reshape(-1)[self.shell_sel])
-            sc = dict(title="cortex thickness (mm)", fmt="%.0f", position_x=0.03, position_y=0.02, width=0.42, height=0.05,
-                      color="black", n_labels=3, title_font_size=14, label_font_size=12)
+            sc = dict(_SCALAR_BAR, title="cortex thickness (mm)", fmt="%.0f", position_y=0.02)
             self._show("cortex", cortex(self.nodes, self.shells[self.shell_sel], t),
                        scalars="thickness_mm", cmap=CORTEX_CMAP, clim=(0.0, self.tmax),
                        opacity=self.cortex_opacity, show_scalar_bar=self.scalar_bars, scalar_bar_args=sc)
