@@ -514,9 +514,9 @@ ANIMATION = "adaptation.gif"
 def run_outputs(out, model, result, log=print) -> dict:
     """Write the run's 3D picture (:data:`PICTURE`, the converged state in the four views)
     and animation (:data:`ANIMATION`) into the folder ``out``. Never raises for want of
-    OpenGL: it says why in one line and returns ``{"files": [], "skipped": reason}``."""
-    import time
-
+    OpenGL: it says why in one line and returns ``{"files": [], "skipped": reason}``.
+    Nothing here depends on the machine's speed (times are in ``benchmarks/render_3d.py``), so
+    summaries of the same run compare equal."""
     out = Path(out)
     reason = unavailable()
     if reason:
@@ -524,16 +524,11 @@ def run_outputs(out, model, result, log=print) -> dict:
         return {"files": [], "skipped": reason}
     info = {"files": [], "skipped": None}
     try:
-        t = time.perf_counter()
         render_result(model, result, -1, path=out / PICTURE)
         info["files"].append(PICTURE)
-        info["picture_time_s"] = time.perf_counter() - t
-        t = time.perf_counter()
         animation(model, result, out / ANIMATION)
         info["files"].append(ANIMATION)
-        info["animation_time_s"] = time.perf_counter() - t
         info["animation_frames"] = len(result.bar_sections)
-        info["animation_mb"] = (out / ANIMATION).stat().st_size / 1e6
     except Exception as exc:  # VTK fails in many ways; the run's results are already saved
         info["skipped"] = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
         log(f"3D rendering failed, the other results are complete: {info['skipped']}")
