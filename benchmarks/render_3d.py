@@ -5,8 +5,11 @@
 Reads the run (``converged.npz``, ``summary.json``), rebuilds its femur model from the cache
 for the loads and supports, then renders off screen: the four-view picture of the converged
 state (as ``femurbook run`` writes it), one coronal cut-away frame, and the whole animation.
-Prints times (s), what was drawn, and the file sizes. Timings are printed, never asserted.
+Prints wall and CPU times (s; CPU time of all the process's threads, Mesa's renderer included,
+a fairer figure on a busy machine), what was drawn, and the file sizes. Timings are printed,
+never asserted.
 """
+import os
 import sys
 import tempfile
 import time
@@ -34,10 +37,10 @@ def main(folder="femurbook-results"):
     if reason:
         return
     tmp = Path(tempfile.mkdtemp())
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     img = render.render_result(model, result, -1, path=tmp / render.PICTURE)
-    t_pic = time.perf_counter() - t
-    print(f"four-view picture {img.shape[1]}x{img.shape[0]} px: {t_pic:.1f} s, "
+    t_pic, c_pic = time.perf_counter() - t, time.process_time() - c
+    print(f"four-view picture {img.shape[1]}x{img.shape[0]} px: {t_pic:.1f} s (CPU {c_pic:.1f} s), "
           f"{(tmp / render.PICTURE).stat().st_size / 1e6:.2f} MB")
     with render.Scene(model.nodes, model.bars, model.shells, model.landmarks, view="coronal",
                       window_size=(480, 560), params=result.params, antialias=False,
@@ -51,11 +54,13 @@ def main(folder="femurbook-results"):
         t_draw = time.perf_counter() - t
         print(f"coronal cut-away: {sc.shown['tubes']:,} tubes and {sc.shown['faint']:,} faint bars; "
               f"new state {t_set:.2f} s, one frame drawn {t_draw:.2f} s")
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     path = render.animation(model, result, tmp / render.ANIMATION)
-    t_anim = time.perf_counter() - t
+    t_anim, c_anim = time.perf_counter() - t, time.process_time() - c
     n = len(result.bar_sections)
-    print(f"animation {n} frames: {t_anim:.1f} s ({t_anim / n:.2f} s a frame), {path.stat().st_size / 1e6:.2f} MB")
+    print(f"animation {n} frames: {t_anim:.1f} s (CPU {c_anim:.1f} s; {t_anim / n:.2f} s a frame), "
+          f"{path.stat().st_size / 1e6:.2f} MB")
+    print(f"machine load average while measuring: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

@@ -64,8 +64,9 @@ p = pv.Plotter(off_screen=True, window_size=(64, 48))
 p.set_background("white")
 p.add_mesh(pv.Sphere(radius=0.5), color="black")
 img = p.screenshot(return_img=True)
+window = p.render_window.GetClassName()
 p.close()
-print("femurbook-render-ok" if (img[..., :3] < 128).any() else "femurbook-render-blank")
+print("femurbook-render-ok", window) if (img[..., :3] < 128).any() else print("femurbook-render-blank")
 """
 _STATUS: dict = {}
 
@@ -89,7 +90,12 @@ def _probe(timeout: float = 120.0) -> str | None:
         return f"a test render did not finish in {timeout:.0f} s"
     except OSError as exc:
         return f"a test render could not start ({exc})"
-    if "femurbook-render-ok" in p.stdout:
+    ok = [ln.split() for ln in p.stdout.splitlines() if ln.startswith("femurbook-render-ok")]
+    if ok:
+        if len(ok[0]) > 1 and "VTK_DEFAULT_OPENGL_WINDOW" in os.environ:
+            # the window class that worked (EGL, or OSMesa where EGL is missing): asked for
+            # first from now on, so VTK does not warn about the ones it tried before
+            os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = ok[0][1]
         return None
     if "femurbook-render-blank" in p.stdout:
         return "a test render came back blank (OpenGL works but draws nothing)"
