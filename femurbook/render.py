@@ -263,11 +263,17 @@ def _camera(plotter, view, bounds):
 
 class Scene:
     """A femur model prepared for drawing: what is cut away and what is shown is fixed
-    here, so the states of a run can be drawn one after another cheaply (:meth:`set_state`, then :meth:`image`).
+    here, so the states of a run are drawn one after another cheaply (:meth:`set_state`,
+    then :meth:`image`); the off-screen window and its actors are kept and only their data
+    change.
 
     nodes (n, 3) mm; bars (m, 2); shells (k, 3); landmarks: the model's (head centre,
-    head radius, shaft axis, greater trochanter); loads: {name: (node ids, force per node
-    (3,) or (p, 3) N)} or None; fixed: node ids of the supports or None.
+    head radius, shaft axis, greater trochanter); ``view``: one of :data:`VIEWS`; ``cut``:
+    None, "coronal" or "slab" (``width`` mm), "default" = the view's own
+    (:data:`VIEW_CUTS`); ``region``: "proximal" or "whole"; ``loads``: {name: (node ids,
+    force per node (3,) or (p, 3) N)} or None; ``fixed``: node ids of the supports or None;
+    ``minimum``: "hide", "faint" or "tube" for bars at the minimum section; ``window_size``:
+    (width, height) px; ``antialias``: 4x multisampling (slower in software OpenGL).
     """
 
     def __init__(self, nodes, bars, shells=None, landmarks=None, *, view="anterior", cut="default",
