@@ -405,6 +405,7 @@ class Scene:
 
     def image(self) -> np.ndarray:
         """The picture as an (height, width, 3) uint8 array."""
+        self.plotter.renderer.ResetCameraClippingRange()  # the near plane must not cut what is drawn now
         self.plotter.render()
         img = self.plotter.screenshot(return_img=True)
         return np.ascontiguousarray(img[..., :3])
