@@ -199,3 +199,18 @@ def test_run_writes_the_picture_and_the_animation(gl, tmp_path, monkeypatch, toy
             f.unlink()
     with pytest.raises(cli.FemurbookError, match="already holds"):
         cli.prepare_folder(out)
+
+
+def test_nothing_drawn_is_cut_by_the_camera(gl, toy_run):
+    # the camera's near and far planes must hold every node of the region, whatever the state
+    model, result = toy_run
+    for view in render.VIEWS:
+        with render.Scene(model.nodes, model.bars, model.shells, model.landmarks, view=view, region="whole",
+                          window_size=SIZE, loads=render.loads_of(model)) as sc:   # the arrows come first
+            for state in (0, -1):
+                sc.set_state(result.bar_sections[state], result.shell_sections[state]).image()
+                cam = sc.plotter.camera
+                pos, focal = np.array(cam.position), np.array(cam.focal_point)
+                d = (model.nodes - pos) @ ((focal - pos) / np.linalg.norm(focal - pos))
+                near, far = cam.clipping_range
+                assert near <= d.min() and d.max() <= far, (view, state, near, far, d.min(), d.max())
