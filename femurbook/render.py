@@ -49,6 +49,7 @@ CORTEX_CMAP = "viridis"
 LOAD_COLOUR = "#d62728"
 SUPPORT_COLOUR = "#555555"
 FAINT_COLOUR = "#d4d4d4"
+TEXT_BAND = 50  # px at the top of a picture kept free for its title
 _SCALAR_BAR = dict(position_x=0.03, width=0.42, height=0.05, color="black", n_labels=3, title_font_size=14,
                    label_font_size=12)
 
@@ -244,21 +245,24 @@ def _keep(points, landmarks, region, cut, width):
     return keep
 
 
-def _camera(plotter, view, bounds):
+def _camera(plotter, view, bounds, text_band: int = TEXT_BAND):
+    """Parallel projection along the view, framing ``bounds`` below a band of ``text_band``
+    px at the top of the window that is kept for the title."""
     if view not in VIEWS:
         raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
     direction, up = (np.asarray(x, float) for x in VIEWS[view])
     lo, hi = np.asarray(bounds[::2], float), np.asarray(bounds[1::2], float)
-    centre = 0.5 * (lo + hi)
-    size = float(np.linalg.norm(hi - lo))
-    plotter.camera_position = [tuple(centre + 2.5 * size * direction), tuple(centre), tuple(up)]
-    plotter.camera.parallel_projection = True
-    # half the height seen: fit the box's extent across the screen
     right = np.cross(-direction, up)
     extent_up = 0.5 * float(np.abs(up) @ (hi - lo))
     extent_right = 0.5 * float(np.abs(right) @ (hi - lo))
     w, h = plotter.window_size
-    plotter.camera.parallel_scale = 1.06 * max(extent_up, extent_right * h / max(w, 1))
+    band = min(text_band / max(h, 1), 0.3)         # fraction of the height kept for the title
+    scale = 1.05 * max(extent_up / (1.0 - band), extent_right * h / max(w, 1))  # half the height seen, mm
+    focal = 0.5 * (lo + hi) + band * scale * up    # the object sits below the band
+    size = float(np.linalg.norm(hi - lo))
+    plotter.camera_position = [tuple(focal + 2.5 * size * direction), tuple(focal), tuple(up)]
+    plotter.camera.parallel_projection = True
+    plotter.camera.parallel_scale = scale
 
 
 class Scene:
