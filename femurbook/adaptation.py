@@ -309,8 +309,35 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
     return row  # update_time_s and checkpoint_time_s are added by adapt once they are known
 
 
+def _solve_state(structure, cases, stimulus, cycles):
+    """Solve one state: ``structure.solve()``, or every load case with one factorisation and the
+    per-element stimulus of :func:`femurbook.loadcases.combine_strains`. Returns (result, extra row
+    entries): the result carries the combined strains and the first case's displacements; the
+    row entries the compliance summed over cases, the largest displacement and residual."""
+    if cases is None:
+        return structure.solve(), {}
+    from dataclasses import replace
+
+    from .loadcases import combine_strains
+
+    rs = structure.solve_cases(cases)
+    r = replace(rs[0], bar_strain=combine_strains([x.bar_strain for x in rs], stimulus, cycles),
+                shell_strain=combine_strains([x.shell_strain for x in rs], stimulus, cycles))
+    compliance = 0.0
+    for x, f in zip(rs, cases):
+        u = np.zeros((len(f), 6))
+        u[:, : x.displacement.shape[1]] = x.displacement
+        u[:, 3:] = x.rotation
+        compliance += float(np.sum(f * u))
+    extra = {"compliance_Nmm": compliance,
+             "max_displacement_mm": max(float(np.linalg.norm(x.displacement, axis=1).max()) for x in rs),
+             "residual": max(float(x.residual) for x in rs)}
+    return r, extra
+
+
 def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shell_thickness=None, *,
-          checkpoint=None, resume: bool = False, progress: bool = True, desc: str = "adapting") -> AdaptationResult:
+          checkpoint=None, resume: bool = False, progress: bool = True, desc: str = "adapting",
+          cases=None, stimulus: str = "max", cycles=None) -> AdaptationResult:
     """Run the mechanostat iteration on ``structure`` until converged or ``params.max_iterations``.
 
     ``bar_radius`` (mm, scalar or (m,)) and ``shell_thickness`` (mm, scalar or (k,))
@@ -319,6 +346,12 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     after every finished iteration; with ``resume=True`` an existing one is continued
     (a checkpoint of another model is refused with :class:`CheckpointError`, untouched).
     ``progress`` shows a tqdm bar. The structure is left sized as the last state.
+
+    ``cases`` (c, n, 6): several load cases (N, N·mm) solved each iteration with one
+    factorisation instead of the structure's own loads; an element's stimulus is then
+    ``stimulus`` ("max": the largest |strain| over the cases; "daily": the weighted power mean
+    with ``cycles`` per day, see :func:`femurbook.loadcases.combine_strains`), the rule
+    otherwise unchanged. Without ``cases`` the run is exactly the single-case one.
     """
     if not isinstance(params, AdaptationParameters):
         raise ParameterError("params must be an AdaptationParameters (e.g. femurbook.mechanostat.PAPER)")
@@ -332,6 +365,14 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     s0 = params.shell_thickness.section_index(t0) if k else np.zeros(0, np.int16)
     lengths, areas, loads = bar_lengths(structure), shell_areas(structure), structure.loads
     fp = model_fingerprint(structure, params, b0, s0)
+    if cases is not None:  # the cases and their combination are part of what determines the run
+        cases = np.asarray(cases, float)
+        h = hashlib.sha256(fp.encode() + np.ascontiguousarray(cases).tobytes() + str(cases.shape).encode())
+        h.update(json.dumps([stimulus, None if cycles is None else [float(c) for c in cycles]]).encode())
+        fp = h.hexdigest()
+        from .loadcases import combine_strains
+
+        combine_strains(np.zeros((len(cases), 1)), stimulus, cycles)  # bad stimulus or cycles: fail now
 
     states_b, states_s, rows = [b0], [s0], []
     last_strain = (np.zeros(m), np.zeros(k))
@@ -367,7 +408,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
             if k:
                 structure.set_shell_thickness(thick)
             t = time.perf_counter()
-            r = structure.solve()
+            r, extra = _solve_state(structure, cases, stimulus, cycles)
             t_solve = time.perf_counter() - t
             if (m and not np.all(np.isfinite(r.bar_strain))) or (k and not np.all(np.isfinite(r.shell_strain))):
                 raise FemurbookError(f"the solve of iteration {i} gave non-finite strains")
@@ -375,6 +416,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
             prev_t = params.shell_thickness.size_of(states_s[i - 1]) if i and k else (np.zeros(0) if i else None)
             row = _record(i, r, radius, thick, prev_r, prev_t, lengths, areas, loads, params, t_solve,
                           time.perf_counter() - start)
+            row.update(extra)
             rows.append(row)
             last_strain = (np.asarray(r.bar_strain, float).copy() if m else np.zeros(0),
                            np.asarray(r.shell_strain, float).copy() if k else np.zeros(0))

@@ -163,7 +163,8 @@ def figures(out: Path, model, result: AdaptationResult) -> list[str]:
 
 def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=None, resume: bool = False,
               force: bool = False, progress: bool = True, params: AdaptationParameters = PAPER, model=None,
-              make_figures: bool = True, log=print, render_3d: bool = True) -> dict:
+              make_figures: bool = True, log=print, render_3d: bool = True, loads=None, contact: str = "point",
+              supports: str = "fixed", stimulus: str = "max", body_weight=None) -> dict:
     """Build the femur, adapt it to convergence, measure it and write everything to ``out``.
 
     ``model``: an already built model (anything with the attributes of
@@ -171,7 +172,29 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     (``quick``: the coarse preview mesh). ``render_3d``: also the 3D picture and the animation
     (:mod:`femurbook.render`; skipped with a one-line note where there is no OpenGL).
     Returns the summary dict (also in summary.json).
+
+    Beyond the paper (``femurbook.loadcases``): ``loads`` a list of ``LoadCase`` or a string
+    such as ``"stance,walking,stairs"`` (default: the paper's stance), ``contact`` "point"
+    (the paper's 7 nodes) or "distributed", ``supports`` "fixed" (the paper's condyles) or
+    "free" (knee load and a 3-2-1 support), ``stimulus`` "max" or "daily" (needs each case's
+    cycles), ``body_weight`` N for the %BW activities. The defaults are the paper's run, unchanged.
     """
+    from . import loadcases as _lc
+
+    bw = _lc.BODY_WEIGHT if body_weight is None else body_weight
+    cases = _lc.parse_activities(loads, bw) if isinstance(loads, str) else (list(loads) if loads else None)
+    if contact not in ("point", "distributed"):
+        raise FemurbookError(f"contact must be 'point' or 'distributed', got {contact!r}")
+    if supports not in ("fixed", "free"):
+        raise FemurbookError(f"supports must be 'fixed' or 'free', got {supports!r}")
+    if stimulus not in _lc.STIMULI:
+        raise FemurbookError(f"stimulus must be one of {', '.join(_lc.STIMULI)}, got {stimulus!r}")
+    paper_loads = (cases is None or (len(cases) == 1 and _lc.is_paper_stance(cases[0])))
+    beyond = not (paper_loads and contact == "point" and supports == "fixed")
+    cases = cases or [_lc.activity("stance")]
+    cycles = [c.cycles for c in cases] if stimulus == "daily" else None
+    if cycles is not None and any(c is None for c in cycles):
+        raise FemurbookError("the daily stimulus needs cycles per day for every load case (--cycles)")
     from .metrics import PAPER_RESULTS, femur_summary, paper_table
 
     out = prepare_folder(out, resume=resume, force=force)
@@ -182,16 +205,21 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         log(f"building the femur model ({'quick, ' if quick else ''}edge {edge or ('%g mm' % QUICK_EDGE if quick else 'default')}) ...")
         model = build_femur(edge, quick)
     t_build = time.perf_counter() - t0
-    s = model.structure()
+    s = _lc.structure(model, supports) if beyond else model.structure()
+    case_loads = _lc.case_loads(model, cases, contact, supports) if beyond else None
     log(f"model: {len(model.nodes):,} nodes, {len(model.bars):,} bars, {len(model.shells):,} shells "
         f"(built in {t_build:.1f} s)")
     run_info = {"femurbook_run": 1, "edge": edge, "quick": quick, "parameters": params.to_dict(),
                 "nodes": len(model.nodes), "bars": len(model.bars), "shells": len(model.shells)}
+    if beyond:
+        run_info["loads"] = {"cases": [c.name for c in cases], "contact": contact, "supports": supports,
+                             "stimulus": stimulus}
     if not (out / "run.json").exists():
         _write_text(out / "run.json", json.dumps(run_info, indent=2, default=_json_default))
     t1 = time.perf_counter()
     result = adapt(s, params, model.bar_radius, model.shell_thickness, checkpoint=out / "checkpoint.npz",
-                   resume=resume, progress=progress, desc="femur adaptation")
+                   resume=resume, progress=progress, desc="femur adaptation", cases=case_loads,
+                   stimulus=stimulus, cycles=cycles)
     t_adapt = time.perf_counter() - t1
     log(result.message())
     summary = femur_summary(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), result)
@@ -209,6 +237,11 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         landmarks={k: v for k, v in (getattr(model, "landmarks", {}) or {}).items()
                    if np.ndim(v) == 0 or np.size(v) <= 9},
         model_info=getattr(model, "info", {}),
+        load_cases=[c.to_dict() for c in cases],
+        contact=contact,
+        supports=supports,
+        stimulus=stimulus,
+        body_weight_N=float(bw),
     )
     t_out = time.perf_counter()
     history_csv(result, out / "history.csv")
@@ -278,7 +311,36 @@ def _parser():
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures (and the 3D ones)")
     r.add_argument("--no-3d", action="store_true", help="skip the 3D picture and the animation")
+    r.add_argument("--loads", default=None, metavar="LIST",
+                   help="activities as load cases, e.g. stance,walking,stairs (default: the paper's stance); "
+                        "'help' lists them")
+    r.add_argument("--contact", choices=("point", "distributed"), default="point",
+                   help="hip contact on the paper's 7 nodes (default) or spread over the head")
+    r.add_argument("--supports", choices=("fixed", "free"), default="fixed",
+                   help="fixed distal condyles (default) or a knee load with a 3-2-1 support")
+    r.add_argument("--stimulus", choices=("max", "daily"), default="max",
+                   help="combine the cases' strains: largest |strain| (default) or daily-stimulus mean")
+    r.add_argument("--cycles", default=None, metavar="LIST",
+                   help="cycles per day for --stimulus daily, e.g. walking=6144,stairs=50")
+    r.add_argument("--body-weight", type=float, default=None, metavar="N",
+                   help="body weight in N for the activities given in %%BW (default: the paper's patient)")
     return p
+
+
+def _parse_cycles(text):
+    """{'walking': 6144.0, ...} from 'walking=6144,stairs=50'."""
+    out = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise FemurbookError(f"--cycles wants name=number pairs, got {item!r}") from None
+        if not sep:
+            raise FemurbookError(f"--cycles wants name=number pairs, got {item!r}")
+    return out
 
 
 def main(argv=None) -> int:
@@ -287,9 +349,21 @@ def main(argv=None) -> int:
         if args.command == "run":
             if args.edge is not None and not (np.isfinite(args.edge) and args.edge > 0):
                 raise FemurbookError(f"--edge must be a positive length in mm, got {args.edge}")
+            loads = args.loads
+            if loads is not None and loads.strip() == "help":
+                from .loadcases import describe
+
+                print(describe())
+                return 0
+            if loads is not None or args.cycles is not None:
+                from .loadcases import BODY_WEIGHT, parse_activities
+
+                loads = parse_activities(loads or "stance", BODY_WEIGHT if args.body_weight is None else args.body_weight,
+                                         _parse_cycles(args.cycles))
             run_femur(out=args.out, edge=args.edge, quick=args.quick, max_iter=args.max_iter, resume=args.resume,
                       force=args.force, progress=not args.no_progress, make_figures=not args.no_figures,
-                      render_3d=not args.no_3d)
+                      render_3d=not args.no_3d, loads=loads, contact=args.contact, supports=args.supports,
+                      stimulus=args.stimulus, body_weight=args.body_weight)
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2

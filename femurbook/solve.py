@@ -635,5 +635,17 @@ def factorize(K: sp.spmatrix, backend: str | None = None, reuse: bool | None = N
 
 
 def solve_spd(K: sp.spmatrix, f: np.ndarray, backend: str | None = None) -> np.ndarray:
-    """Solve K u = f for a symmetric positive definite K."""
-    return factorize(K, backend).solve(f)
+    """Solve K u = f for a symmetric positive definite K; ``f`` (n,) or (n, c), c load cases
+    solved with one factorisation (:func:`solve_columns`)."""
+    factor = factorize(K, backend)
+    return solve_columns(factor, f) if np.ndim(f) == 2 else factor.solve(f)
+
+
+def solve_columns(factor, B: np.ndarray) -> np.ndarray:
+    """Several right-hand sides (n, c) with one factor: each column gets the factor's own
+    refined ``solve`` (a pair of triangular solves and refinement; no new factorisation)."""
+    B = np.asarray(B, dtype=float)
+    if B.ndim != 2:
+        raise ValueError(f"right-hand sides must be an (n, c) array, got shape {B.shape}")
+    return np.column_stack([factor.solve(np.ascontiguousarray(B[:, j])) for j in range(B.shape[1])]) \
+        if B.shape[1] else np.zeros_like(B)

@@ -463,6 +463,35 @@ class Structure:
 
     def solve(self) -> Result:
         """Assemble, apply supports and loads, solve K u = f and recover strains and reactions."""
+        return self._solve_loads(self._load[None])[0]
+
+    def solve_cases(self, loads) -> list[Result]:
+        """Solve several load cases with one assembly and one factorisation.
+
+        ``loads`` (c, n, 6) forces (N) and moments (N·mm) per node, or (c, n, d) forces only;
+        the loads set with ``add_load`` are not used. Returns one :class:`Result` per case;
+        their ``timings`` are those of the whole call (one assembly, one factorisation,
+        c substitutions and recoveries).
+        """
+        L = np.asarray(loads, dtype=float)
+        n = self.n_nodes
+        if L.ndim != 3 or L.shape[1] != n or L.shape[2] not in (self.dim, 6) or L.shape[0] == 0:
+            raise FemurbookError(f"loads must be an array (cases, {n}, 6) or (cases, {n}, {self.dim}), "
+                                 f"got shape {L.shape}")
+        if not np.all(np.isfinite(L)):
+            case = int(np.flatnonzero(~np.all(np.isfinite(L.reshape(len(L), -1)), axis=1))[0])
+            raise FemurbookError(f"the loads of case {case} contain NaN or infinite values")
+        full = np.zeros((len(L), n, 6))
+        full[:, :, : L.shape[2]] = L
+        pat = self._pattern_data()
+        bad = np.argwhere((full[:, :, 3:] != 0).any(axis=2) & ~pat["is_shell_node"][None])
+        if bad.size:
+            c, i = bad[0]
+            raise FemurbookError(f"case {c} applies a moment at node {i}, where only bars meet: moments need shell nodes")
+        return self._solve_loads(full)
+
+    def _solve_loads(self, loads: np.ndarray) -> list[Result]:
+        """The solve behind ``solve`` and ``solve_cases``: loads (c, n, 6)."""
         t_start = time.perf_counter()
         pat = self._pattern_data()
         K = self.stiffness()
@@ -475,9 +504,8 @@ class Structure:
         if zero.size:
             raise MechanismError(self._mechanism_message(pat, zero[0], "it has no stiffness at all"))
         has = pat["dof"] >= 0
-        f = np.zeros(pat["total"])  # loads by global DOF number
-        f[pat["dof"][has]] = self._load[has]
-        f_free = f[~pat["fixed"]]
+        F = np.zeros((len(loads), pat["total"]))  # loads by global DOF number, one row per case
+        F[:, pat["dof"][has]] = loads[:, has]
         t_assembled = time.perf_counter()
         try:
             factor = _solve.factorize(K, self.solver)
@@ -492,14 +520,30 @@ class Structure:
                 self._mechanism_message(pat, weak, f"pivot {ratio[weak]:.1e} of its diagonal stiffness")
             )
         t_factored = time.perf_counter()
-        u_free = factor.solve(f_free)
-        t_solved = time.perf_counter()
-        if not np.all(np.isfinite(u_free)):
-            raise MechanismError("the solve produced non-finite displacements: the structure is a mechanism")
-        f_norm = max(np.linalg.norm(f_free), 1e-300)
-        residual = float(np.linalg.norm(K @ u_free - f_free) / f_norm)
-        residual_bound = max(_solve.REFINE_TOL, _solve.residual_floor(K, u_free, f_free) / f_norm)
+        results, t_sub, t_rec = [], 0.0, 0.0
+        for f in F:
+            t = time.perf_counter()
+            f_free = f[~pat["fixed"]]
+            u_free = factor.solve(f_free)
+            t_solved = time.perf_counter()
+            t_sub += t_solved - t
+            if not np.all(np.isfinite(u_free)):
+                raise MechanismError("the solve produced non-finite displacements: the structure is a mechanism")
+            f_norm = max(np.linalg.norm(f_free), 1e-300)
+            residual = float(np.linalg.norm(K @ u_free - f_free) / f_norm)
+            residual_bound = max(_solve.REFINE_TOL, _solve.residual_floor(K, u_free, f_free) / f_norm)
+            results.append(self._recover(pat, f, u_free, residual, residual_bound))
+            t_rec += time.perf_counter() - t_solved
+        timings = dict(assembly=t_assembled - t_start, factor=t_factored - t_assembled, substitution=t_sub,
+                       recovery=t_rec)
+        for r in results:
+            r.timings = dict(timings)
+        return results
 
+    def _recover(self, pat: dict, f: np.ndarray, u_free: np.ndarray, residual: float,
+                 residual_bound: float) -> Result:
+        """Displacements, reactions and strains of one solved case."""
+        has = pat["dof"] >= 0
         u_full = np.zeros(pat["total"])
         u_full[~pat["fixed"]] = u_free
         node_u = np.zeros((self.n_nodes, 6))
@@ -543,8 +587,6 @@ class Structure:
             reactions=reactions,
             residual=residual,
             residual_bound=residual_bound,
-            timings=dict(assembly=t_assembled - t_start, factor=t_factored - t_assembled,
-                         substitution=t_solved - t_factored, recovery=time.perf_counter() - t_solved),
         )
 
     # ---------------------------------------------------------------- helpers
