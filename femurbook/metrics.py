@@ -194,6 +194,36 @@ def region_thickness(thickness, areas, mask) -> float:
     return float(np.sum(np.asarray(thickness)[mask] * a) / a.sum())
 
 
+def thickness_around_axis(nodes, shells, thickness, areas, point, axis, z0, z1, sectors: int = 12,
+                          reference=(1.0, 0.0, 0.0)) -> dict:
+    """Area-weighted mean cortical thickness (mm) in angular sectors around ``axis``.
+
+    Shells whose centroids lie between z0 and z1 (mm along ``axis`` from the origin) are
+    binned by their angle about the line through ``point`` along ``axis``, measured from
+    ``reference`` (default x: medial in the femur frame) towards axis x reference (anterior
+    for a left femur). Returns the sector centres (degrees), thickness and area per sector
+    and ``ratio`` = thinnest / thickest sector: 1 for a uniform ring.
+    """
+    ax = _unit(axis)
+    e1 = _xyz(reference) - (_xyz(reference) @ ax) * ax
+    e1 = e1 / np.linalg.norm(e1)
+    e2 = np.cross(ax, e1)
+    c = shell_centroids(nodes, shells)
+    z = c @ ax
+    sel = (z >= z0) & (z <= z1)
+    d = c[sel] - _xyz(point)
+    ang = np.degrees(np.arctan2(d @ e2, d @ e1)) % 360.0
+    k = np.minimum((ang / (360.0 / sectors)).astype(int), sectors - 1)
+    a = np.asarray(areas, float)[sel]
+    w = np.bincount(k, weights=a, minlength=sectors)
+    tw = np.bincount(k, weights=a * np.asarray(thickness, float)[sel], minlength=sectors)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(w > 0, tw / np.where(w > 0, w, 1), np.nan)
+    ok = np.isfinite(mean)
+    ratio = float(mean[ok].min() / mean[ok].max()) if ok.any() else float("nan")
+    return dict(centres=(np.arange(sectors) + 0.5) * 360.0 / sectors, thickness=mean, area=w, ratio=ratio)
+
+
 # ------------------------------------------------------------------ groups
 def bar_groups(nodes, bars, area, strain, active=None, region=None, reference=(0.0, 0.0, 1.0)) -> dict:
     """Bars split by strain sign (tension > 0, compression < 0) with their orientation.

@@ -250,3 +250,28 @@ def test_run_records_the_cases(model, tmp_path, capsys):
     assert "unknown activity" in capsys.readouterr().err
     assert main(["run", "--loads", "walking", "--stimulus", "daily", "--out", str(tmp_path / "y")]) == 2
     assert "cycles" in capsys.readouterr().err
+
+
+def test_thickness_around_axis_of_a_tube():
+    from femurbook.metrics import thickness_around_axis
+
+    # a tube of radius 10 mm along z, thickness 1 mm on the medial (+x) half and 3 mm laterally
+    th = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    z = np.linspace(0, 20, 5)
+    nodes = np.array([[10 * np.cos(t), 10 * np.sin(t), zz] for zz in z for t in th])
+    n = len(th)
+    tri = []
+    for j in range(len(z) - 1):
+        for i in range(n):
+            a, b, c, d = j * n + i, j * n + (i + 1) % n, (j + 1) * n + i, (j + 1) * n + (i + 1) % n
+            tri += [[a, b, d], [a, d, c]]
+    tri = np.array(tri)
+    cen = nodes[tri].mean(axis=1)
+    t = np.where(cen[:, 0] > 0, 1.0, 3.0)
+    X = nodes[tri]
+    areas = 0.5 * np.linalg.norm(np.cross(X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]), axis=1)
+    r = thickness_around_axis(nodes, tri, t, areas, np.zeros(3), (0, 0, 1), 0, 20, sectors=4)
+    # quarters from medial (+x) through anterior (+y): 1 mm on the medial half, 3 mm laterally
+    np.testing.assert_allclose(r["thickness"], [1.0, 3.0, 3.0, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(r["area"], 2 * np.pi * 10 * 20 / 4 * np.sin(np.pi / 48) / (np.pi / 48), rtol=1e-12)
+    assert r["ratio"] == pytest.approx(1.0 / 3.0, rel=1e-12)
