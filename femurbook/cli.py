@@ -355,6 +355,8 @@ def main(argv=None) -> int:
 
                 print(describe())
                 return 0
+            if args.cycles is not None and args.stimulus != "daily":
+                raise FemurbookError("--cycles is used only by --stimulus daily")
             if loads is not None or args.cycles is not None:
                 from .loadcases import BODY_WEIGHT, parse_activities
 
