@@ -244,6 +244,10 @@ def test_run_records_the_cases(model, tmp_path, capsys):
     assert saved["load_cases"][1]["forces_N"]["vastus_lateralis"] == pytest.approx(
         list(lc.activity("walking").forces["vastus_lateralis"]))
     assert summary["effective_bars"] > 0
+    daily = run_femur(tmp_path / "daily", model=model, max_iter=1, progress=False, make_figures=False,
+                      log=lambda *a: None, stimulus="daily",
+                      loads=lc.parse_activities("walking,stairs", cycles={"walking": 6144.0, "stairs": 50.0}))
+    assert daily["stimulus"] == "daily" and [c["cycles"] for c in daily["load_cases"]] == [6144.0, 50.0]
     assert main(["run", "--loads", "help"]) == 0
     assert "sit_to_stand" in capsys.readouterr().out
     assert main(["run", "--loads", "jogging", "--out", str(tmp_path / "x")]) == 2
