@@ -313,7 +313,8 @@ def _solve_state(structure, cases, stimulus, cycles):
     """Solve one state: ``structure.solve()``, or every load case with one factorisation and the
     per-element stimulus of :func:`femurbook.loadcases.combine_strains`. Returns (result, extra row
     entries): the result carries the combined strains and the first case's displacements; the
-    row entries the compliance summed over cases, the largest displacement and residual."""
+    row entries the compliance summed over cases, the largest displacement, and the residual and its
+    bound of the case nearest its bound."""
     if cases is None:
         return structure.solve(), {}
     from dataclasses import replace
@@ -329,9 +330,10 @@ def _solve_state(structure, cases, stimulus, cycles):
         u[:, : x.displacement.shape[1]] = x.displacement
         u[:, 3:] = x.rotation
         compliance += float(np.sum(f * u))
+    worst = max(rs, key=lambda x: x.residual / x.residual_bound)  # the case closest to its promise
     extra = {"compliance_Nmm": compliance,
              "max_displacement_mm": max(float(np.linalg.norm(x.displacement, axis=1).max()) for x in rs),
-             "residual": max(float(x.residual) for x in rs)}
+             "residual": float(worst.residual), "residual_bound": float(worst.residual_bound)}
     return r, extra
 
 

@@ -41,14 +41,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import femur as _femur
 from .errors import FemurbookError, ParameterError
 
-#: the paper's Table 1 (N), femur frame; the same numbers as ``femurbook.femur.TABLE1``
-TABLE1 = {
-    "hip_contact": (-520.0, 0.0, -2445.0),
-    "abductors": (428.0, 0.0, 1175.0),
-    "iliotibial_band": (0.0, 0.0, -625.0),
-}
+#: the paper's Table 1 (N), femur frame, by our site names (defined in ``femurbook.femur.TABLE1``)
+TABLE1 = {site: tuple(float(v) for v in _femur.TABLE1[key]) for site, key in
+          (("hip_contact", "joint_contact"), ("abductors", "abductors"), ("iliotibial_band", "iliotibial_band"))}
 
 #: OrthoLoad HIP III means at the force peak (Bergmann et al. 2016), %BW, right femur,
 #: x lateral, y anterior, z superior (the source's frame)
