@@ -278,3 +278,28 @@ def test_thickness_around_axis_of_a_tube():
     np.testing.assert_allclose(r["thickness"], [1.0, 3.0, 3.0, 1.0], rtol=1e-12)
     np.testing.assert_allclose(r["area"], 2 * np.pi * 10 * 20 / 4 * np.sin(np.pi / 48) / (np.pi / 48), rtol=1e-12)
     assert r["ratio"] == pytest.approx(1.0 / 3.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("edge", [12.0, 9.0])
+def test_placement_choices_are_far_from_their_thresholds(model, edge):
+    """No node sits within round-off of a boundary that decides where a load goes."""
+    m = model if edge == EDGE else femur.build_model(edge=edge)
+    snodes = np.unique(m.shells)
+    p = m.nodes[snodes]
+    r = m.landmarks["head_radius"]
+    dist = np.linalg.norm(p, axis=1)
+    for name in lc.ACTIVITIES:
+        f = lc.activity(name).hip_contact
+        u = f / np.linalg.norm(f)
+        cos = -(p @ u) / dist
+        head = dist < 1.3 * r
+        assert np.abs(dist / r - 1.3).min() > 1e-9
+        for angle in (15.0, lc.CONTACT_HALF_ANGLE):
+            assert np.abs(cos[head] - np.cos(np.radians(angle))).min() > 1e-9
+        # the 7th and 8th nearest nodes to the point-load target are not tied
+        cone = (cos > np.cos(np.radians(15))) & head
+        target = -np.median(dist[cone]) * u
+        d = np.sort(np.linalg.norm(p - target, axis=1))
+        assert d[lc.POINT_CONTACT_NODES] - d[lc.POINT_CONTACT_NODES - 1] > 1e-6
+    z0 = m.landmarks["greater_trochanter_lateral"][2]
+    assert np.abs(p[:, 2] - (z0 - 40.0)).min() > 1e-9 and np.abs(p[:, 2] - (z0 - 50.0)).min() > 1e-9
