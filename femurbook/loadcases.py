@@ -64,15 +64,15 @@ HELLER_2005 = {
         "abductors": (58.0, 4.3, 86.5),
         "tensor_fasciae_latae_proximal": (7.2, 11.6, 13.2),
         "tensor_fasciae_latae_distal": (-0.5, -0.7, -19.0),
-        "vastus_lateralis": (-0.9, -18.5, -92.9),
+        "vastus_lateralis": (-0.9, 18.5, -92.9),
     },
     "stairs": {
         "hip_contact": (-59.3, -60.6, -236.3),
         "abductors": (70.1, 28.8, 84.9),
         "tensor_fasciae_latae_proximal": (10.5, 3.0, 12.8),
         "tensor_fasciae_latae_distal": (-0.5, -0.8, -16.8),
-        "vastus_lateralis": (-2.2, -22.4, -135.1),
-        "vastus_medialis": (-8.8, -39.6, -267.1),
+        "vastus_lateralis": (-2.2, 22.4, -135.1),
+        "vastus_medialis": (-8.8, 39.6, -267.1),
     },
 }
 
