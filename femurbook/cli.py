@@ -324,6 +324,12 @@ def _parser():
                    help="cycles per day for --stimulus daily, e.g. walking=6144,stairs=50")
     r.add_argument("--body-weight", type=float, default=None, metavar="N",
                    help="body weight in N for the activities given in %%BW (default: the paper's patient)")
+    st = sub.add_parser("study", help="run a study file (many femurs, many parameters) on Dask and tabulate it")
+    st.add_argument("file", help="the study file (TOML)")
+    st.add_argument("--out", default=None, help="study folder (default: <file name>-study/); a restart skips finished runs")
+    st.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, tcp://HOST:PORT "
+                                                      "(default: a local cluster)")
+    st.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
     return p
 
 
@@ -366,12 +372,24 @@ def main(argv=None) -> int:
                       force=args.force, progress=not args.no_progress, make_figures=not args.no_figures,
                       render_3d=not args.no_3d, loads=loads, contact=args.contact, supports=args.supports,
                       stimulus=args.stimulus, body_weight=args.body_weight)
+        elif args.command == "study":
+            from .study import StudyError, run_study
+
+            if args.workers is not None and args.workers < 1:
+                raise StudyError(f"--workers must be at least 1, got {args.workers}")
+            if args.workers is not None and args.scheduler:
+                raise StudyError("--workers is for the local cluster; an external scheduler has its own workers")
+            out = args.out or f"{Path(args.file).stem}-study"
+            res = run_study(args.file, out, scheduler=args.scheduler, workers=args.workers)
+            if res["failed"]:
+                return 1
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("femurbook: interrupted; continue with --resume (the last finished iteration is saved)",
-              file=sys.stderr)
+        print("femurbook: interrupted; continue with --resume (the last finished iteration is saved)"
+              if args.command == "run" else "femurbook: interrupted; run the same command again to continue the "
+              "study (finished runs are kept, unfinished ones resume)", file=sys.stderr)
         return 130
     return 0
 

@@ -85,7 +85,11 @@ def tet_mesh(vertices, faces, edge: float, interior: float | None = None, ramp: 
     f = np.asarray(faces, np.int64)
     own = not gmsh.isInitialized()
     if own:
-        gmsh.initialize(["-noenv"], readConfigFiles=False)
+        import threading
+
+        # gmsh's SIGINT handler can only be set from the main thread (not from a Dask worker's task)
+        gmsh.initialize(["-noenv"], readConfigFiles=False,
+                        interruptible=threading.current_thread() is threading.main_thread())
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.Verbosity", 1)

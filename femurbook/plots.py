@@ -245,3 +245,65 @@ def cortical_thickness_map(nodes, shells, thickness, views=("anterior", "posteri
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, ax=list(axes), shrink=0.6, label="cortical thickness (mm)")
     return fig
+
+
+# --------------------------------------------------------------------------- studies
+def study_scatter(rows, factors, outputs):
+    """Each output (rows of panels) against each factor (columns) of a study's table; None if nothing to plot.
+
+    ``rows``: the table as dicts (``femurbook.study.collect``); only finished runs are drawn.
+    """
+    ok = [r for r in rows if r.get("state") == "done"]
+    factors = [f for f in factors if len({r[f] for r in ok}) > 1]
+    if not ok or not factors or not outputs:
+        return None
+    plt = _plt()
+    fig, axes = plt.subplots(len(outputs), len(factors), figsize=(2.6 * len(factors) + 0.8, 1.9 * len(outputs) + 0.6),
+                             squeeze=False, sharex="col")
+    for j, f in enumerate(factors):
+        x = np.array([float(r[f]) for r in ok])
+        for i, o in enumerate(outputs):
+            ax = axes[i, j]
+            y = np.array([float(r[o]) for r in ok])
+            ax.plot(x, y, "o", ms=4, color="C0")
+            # mean of y at each level: the main effect of the factor
+            lv = np.unique(x)
+            if len(lv) < len(x):
+                ax.plot(lv, [np.nanmean(y[x == v]) for v in lv], "-", color="C1", lw=1)
+            if i == len(outputs) - 1:
+                ax.set_xlabel(f)
+            if j == 0:
+                ax.set_ylabel(o.replace("groups.head_vs_joint_force.", "head ").replace(".", " "), fontsize=7)
+            ax.tick_params(labelsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def sensitivity_ranking(src_rows, ax=None):
+    """Horizontal bars of the standardised regression coefficients (one group per output); None if empty."""
+    if not src_rows:
+        return None
+    plt = _plt()
+    outputs = list(dict.fromkeys(r["output"] for r in src_rows))
+    factors = list(dict.fromkeys(r["factor"] for r in src_rows))
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 0.32 * len(outputs) * len(factors) + 1.2))
+    else:
+        fig = ax.figure
+    h = 0.8 / len(factors)
+    for j, f in enumerate(factors):
+        ys, vals = [], []
+        for i, o in enumerate(outputs):
+            v = [r["src"] for r in src_rows if r["output"] == o and r["factor"] == f]
+            if v:
+                ys.append(i + j * h)
+                vals.append(v[0])
+        ax.barh(ys, vals, height=h, label=f, color=f"C{j % 10}")
+    ax.set_yticks(np.arange(len(outputs)) + 0.4 - h / 2)
+    ax.set_yticklabels([o.replace("groups.head_vs_joint_force.", "head ") for o in outputs], fontsize=7)
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_xlabel("standardised regression coefficient")
+    ax.invert_yaxis()
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
