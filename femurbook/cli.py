@@ -380,6 +380,10 @@ def main(argv=None) -> int:
             if args.workers is not None and args.scheduler:
                 raise StudyError("--workers is for the local cluster; an external scheduler has its own workers")
             out = args.out or f"{Path(args.file).stem}-study"
+            import signal
+
+            # a batch system's time limit sends SIGTERM: stop as on Ctrl-C (finished runs are kept)
+            signal.signal(signal.SIGTERM, signal.default_int_handler)
             res = run_study(args.file, out, scheduler=args.scheduler, workers=args.workers)
             if res["failed"]:
                 return 1

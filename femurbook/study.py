@@ -396,7 +396,8 @@ def parse_study(data: dict, source: str = "<study>", folder=".") -> Study:
     for k, v in base.items():
         if k in BASE_KEYS:
             if not isinstance(v, BASE_KEYS[k]) or (BASE_KEYS[k] is int and isinstance(v, bool)):
-                _fail(source, f"[base] {k} must be a {BASE_KEYS[k].__name__}, got {v!r}")
+                kind = {bool: "true or false", int: "a whole number", str: "text"}[BASE_KEYS[k]]
+                _fail(source, f"[base] {k} must be {kind}, got {v!r}")
             if k == "max_iter" and v < 1:
                 _fail(source, f"[base] max_iter must be >= 1, got {v}")
         elif k in known:
