@@ -590,7 +590,7 @@ def _start_client(scheduler, workers, threads):
     # the solver's threads: set in each worker's environment before it imports numpy
     env = {v: str(threads) for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
     with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in env.items()}):
-        cluster = LocalCluster(n_workers=n, threads_per_worker=threads, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n, threads_per_worker=threads, processes=True, dashboard_address=":0",
                                silence_logs=40)
     return Client(cluster), cluster
 
@@ -652,7 +652,7 @@ def run_study(study, out, scheduler=None, workers=None, threads: int = 1, log=pr
                 fut = client.submit(execute_run, run.id, study.run_config(run), str(folder.resolve()),
                                     key=f"femurbook-{study.name}-{run.id}-{time.time_ns()}", pure=False)
                 futures[fut] = run
-            pending, t_start, last = set(futures), time.perf_counter(), None
+            pending, last = set(futures), None
             while pending:
                 try:
                     finished, pending = wait(pending, timeout=2.0, return_when="FIRST_COMPLETED")
@@ -673,30 +673,51 @@ def run_study(study, out, scheduler=None, workers=None, threads: int = 1, log=pr
                     else:
                         failed[run.id] = res["error"]
                         log(f"{run.id} FAILED ({_describe(run.values)}): {res['error']}")
-                running = sum(run_state(out / futures[f].id).get("state") == "running" for f in pending)
-                line = _progress(n, done, running, len(failed), len(pending), times, n_workers,
-                                 time.perf_counter() - t_start)
+                running, spent = _running(out / futures[f].id for f in pending)
+                line = _progress(n, done, running, len(failed), len(pending), times, n_workers, spent)
                 if finished or line.split(",")[:3] != (last or "").split(",")[:3]:
                     log(line)
                     last = line
+        except KeyboardInterrupt:  # stopped (Ctrl-C, SIGTERM): the table of what finished, then stop
+            write_outputs(study, out, collect(study, out), scheduler=scheduler)
+            log(f"study {study.name} interrupted: the table in {out}/ holds the runs finished so far")
+            raise
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
     table = collect(study, out)
-    write_outputs(study, out, table, scheduler=scheduler, client_workers=workers)
+    write_outputs(study, out, table, scheduler=scheduler)
     log(f"study {study.name}: {done} of {n} runs done, {len(failed)} failed; table in {out}/table.csv")
     return {"table": table, "done": done, "failed": failed, "skipped": skipped, "out": out}
 
 
-def _progress(n, done, running, failed, pending, times, workers, elapsed) -> str:
-    """'runs: 3/8 done, 2 running, 1 failed, ETA 4 min' (ETA from the runs finished in this session)."""
+def _progress(n, done, running, failed, pending, times, workers, spent) -> str:
+    """'runs: 3/8 done, 2 running, 1 failed, ETA 4 min'.
+
+    ETA: the ``pending`` runs (queued and running) at the mean time of the runs finished in this
+    session, less the time ``spent`` so far on the running ones, shared by the ``workers``.
+    """
     if times:
-        eta = max(0.0, math.ceil(pending / workers) * float(np.mean(times)) - (elapsed % max(np.mean(times), 1e-9)))
+        eta = max(0.0, (pending * float(np.mean(times)) - spent) / workers)
         eta_s = f"ETA {eta / 60:.0f} min" if eta >= 90 else f"ETA {eta:.0f} s"
     else:
         eta_s = "ETA after the first run"
     return f"runs: {done}/{n} done, {running} running, {failed} failed, {eta_s}"
+
+
+def _running(folders) -> tuple[int, float]:
+    """(number of runs whose status is "running", seconds spent on them so far)."""
+    count, spent, now = 0, 0.0, datetime.now(timezone.utc)
+    for f in folders:
+        st = run_state(f)
+        if st.get("state") == "running":
+            count += 1
+            try:
+                spent += max(0.0, (now - datetime.fromisoformat(st["started"])).total_seconds())
+            except (KeyError, ValueError, TypeError):
+                pass
+    return count, spent
 
 
 # --------------------------------------------------------------------------- the table
@@ -794,7 +815,10 @@ def standardised_regression(rows: list[dict], factors: list[str], outputs: list[
 
 def sobol_indices(study: Study, rows: list[dict]) -> list[dict]:
     """First-order and total Sobol indices (SALib) of each output of a sobol design; needs every run done."""
-    from SALib.analyze import sobol
+    try:
+        from SALib.analyze import sobol
+    except ImportError:
+        raise StudyError("Sobol indices need SALib: pip install SALib (the 'sobol' extra)") from None
 
     problem = sobol_problem(study)
     res = []
@@ -817,7 +841,7 @@ def _write_csv(path: Path, rows: list[dict], cols=None) -> None:
     os.replace(tmp, path)
 
 
-def write_outputs(study: Study, out, rows, scheduler=None, client_workers=None) -> None:
+def write_outputs(study: Study, out, rows, scheduler=None) -> None:
     """The table, the sensitivity ranking, the plots and the provenance of the study in ``out``."""
     out = Path(out)
     write_table(rows, out)

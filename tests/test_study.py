@@ -201,7 +201,7 @@ def local_study(study_file, tmp_path_factory):
     return res, out
 
 
-def test_local_cluster_study_matches_plain_runs(local_study, plain_runs):
+def test_local_cluster_study_matches_plain_runs(local_study, plain_runs, study_file):
     res, out = local_study
     assert res["done"] == 2 and not res["failed"]
     rows = read_table(out / "table.csv")
