@@ -313,3 +313,22 @@ def test_restart_refuses_another_studys_folder(study_file, local_study, tmp_path
     with pytest.raises(StudyError, match="holds another study"):
         prepare_study_folder(other, local_study[1])
     assert len(collect(load_study(study_file), local_study[1])) == 2
+
+
+def test_progress_line_counts_and_eta():
+    from femurbook.study import _progress
+
+    assert _progress(8, 0, 2, 0, 8, [], 2, 0.0) == "runs: 0/8 done, 2 running, 0 failed, ETA after the first run"
+    # 4 runs left at a mean of 70 s, 50 s already spent on the running ones, 2 workers: (280 - 50) / 2 = 115 s
+    assert _progress(8, 3, 2, 1, 4, [60.0, 80.0], 2, 50.0) == "runs: 3/8 done, 2 running, 1 failed, ETA 2 min"
+    assert _progress(8, 7, 1, 0, 1, [60.0], 2, 100.0).endswith("ETA 0 s")
+
+
+def test_cli_refuses_bad_arguments(study_file, capsys):
+    from femurbook.cli import main
+
+    assert main(["study", str(study_file), "--workers", "0"]) == 2
+    assert "--workers must be at least 1" in capsys.readouterr().err
+    assert main(["study", str(study_file), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert main(["study", str(study_file) + ".missing"]) == 2
+    assert "no study file" in capsys.readouterr().err
