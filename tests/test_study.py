@@ -332,3 +332,20 @@ def test_cli_refuses_bad_arguments(study_file, capsys):
     assert main(["study", str(study_file), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert main(["study", str(study_file) + ".missing"]) == 2
     assert "no study file" in capsys.readouterr().err
+
+
+def test_calcar_thickness_is_the_area_weighted_mean_of_the_medial_region():
+    from femurbook.study import calcar_thickness
+
+    def tri(cx, cz, size):   # a right triangle in the x-z plane, area size²/2, centroid (cx, 0, cz)
+        return np.array([[cx - size / 3, 0, cz - size / 3], [cx + 2 * size / 3, 0, cz - size / 3],
+                         [cx - size / 3, 0, cz + 2 * size / 3]])
+
+    lm = {"head_centre": np.zeros(3), "head_radius": 10.0, "shaft_point": np.array([-20.0, 0.0, -60.0])}
+    # in the region (medial of x = -20, 15 to 30 mm below the head centre): areas 0.5 and 4.5 mm²
+    # out: lateral of the shaft axis; in the head; too far down the shaft
+    pieces = [tri(-10, -20, 1.0), tri(-5, -25, 3.0), tri(-30, -20, 1.0), tri(0, -5, 1.0), tri(-10, -40, 1.0)]
+    thickness = np.array([2.0, 4.0, 9.0, 9.0, 9.0])
+    nodes = np.vstack(pieces)
+    shells = np.arange(len(nodes)).reshape(-1, 3)
+    assert calcar_thickness(nodes, shells, thickness, lm) == pytest.approx((0.5 * 2 + 4.5 * 4) / 5.0)
