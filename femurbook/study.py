@@ -637,11 +637,12 @@ def run_study(study, out, scheduler=None, workers=None, threads: int = 1, log=pr
     n = len(study.runs)
     log(f"study {study.name}: {n} runs ({study.design} design), {skipped} already finished, {len(todo)} to run")
     failed, done, times = {}, skipped, []
-    cluster = None
+    cluster, worker_cpus = None, None
     if todo:
         client, cluster = _start_client(scheduler, workers, threads)
         try:
             n_workers = max(1, len(client.scheduler_info()["workers"]))
+            worker_cpus = sorted(set(client.run(cpu_model).values()))
             where = scheduler or f"a local cluster of {n_workers} workers x {threads} thread"
             log(f"running on {where}")
             futures = {}
@@ -679,7 +680,7 @@ def run_study(study, out, scheduler=None, workers=None, threads: int = 1, log=pr
                     log(line)
                     last = line
         except KeyboardInterrupt:  # stopped (Ctrl-C, SIGTERM): the table of what finished, then stop
-            write_outputs(study, out, collect(study, out), scheduler=scheduler)
+            write_outputs(study, out, collect(study, out), scheduler=scheduler, worker_cpus=worker_cpus)
             log(f"study {study.name} interrupted: the table in {out}/ holds the runs finished so far")
             raise
         finally:
@@ -687,7 +688,7 @@ def run_study(study, out, scheduler=None, workers=None, threads: int = 1, log=pr
             if cluster is not None:
                 cluster.close()
     table = collect(study, out)
-    write_outputs(study, out, table, scheduler=scheduler)
+    write_outputs(study, out, table, scheduler=scheduler, worker_cpus=worker_cpus)
     log(f"study {study.name}: {done} of {n} runs done, {len(failed)} failed; table in {out}/table.csv")
     return {"table": table, "done": done, "failed": failed, "skipped": skipped, "out": out}
 
@@ -841,7 +842,7 @@ def _write_csv(path: Path, rows: list[dict], cols=None) -> None:
     os.replace(tmp, path)
 
 
-def write_outputs(study: Study, out, rows, scheduler=None) -> None:
+def write_outputs(study: Study, out, rows, scheduler=None, worker_cpus=None) -> None:
     """The table, the sensitivity ranking, the plots and the provenance of the study in ``out``."""
     out = Path(out)
     write_table(rows, out)
@@ -861,11 +862,15 @@ def write_outputs(study: Study, out, rows, scheduler=None) -> None:
     if fig is not None:
         fig.savefig(out / "sensitivity.png", dpi=100)
         plt.close(fig)
-    _write_json(out / "provenance.json", provenance(scheduler))
+    if worker_cpus is not None or not (out / "provenance.json").is_file():  # runs were made in this session
+        _write_json(out / "provenance.json", provenance(scheduler, worker_cpus))
 
 
-def provenance(scheduler=None) -> dict:
-    """Where and when a study ran: femurbook commit, machine CPU, versions, date (UTC)."""
+def provenance(scheduler=None, worker_cpus=None) -> dict:
+    """Where and when a study ran: femurbook commit, machine CPU, versions, date (UTC).
+
+    ``worker_cpus``: the CPU models of the workers (on a cluster they may differ from this machine's).
+    """
     import dask
 
     root = Path(__file__).resolve().parent.parent
@@ -879,7 +884,7 @@ def provenance(scheduler=None) -> dict:
     from . import __version__
 
     return {"date": _now(), "femurbook": __version__, "commit": commit, "package_modified": dirty,
-            "cpu": cpu_model(), "cores": os.cpu_count(), "machine": platform.machine(), "system": platform.system(),
+            "cpu": cpu_model(), "worker_cpus": worker_cpus, "cores": os.cpu_count(), "machine": platform.machine(), "system": platform.system(),
             "python": platform.python_version(), "numpy": np.__version__, "dask": dask.__version__,
             "scheduler": scheduler or "LocalCluster", "solver": os.environ.get("FEMURBOOK_SOLVER", "default")}
 
