@@ -383,8 +383,11 @@ def main(argv=None) -> int:
             import signal
 
             # a batch system's time limit sends SIGTERM: stop as on Ctrl-C (finished runs are kept)
-            signal.signal(signal.SIGTERM, signal.default_int_handler)
-            res = run_study(args.file, out, scheduler=args.scheduler, workers=args.workers)
+            previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+            try:
+                res = run_study(args.file, out, scheduler=args.scheduler, workers=args.workers)
+            finally:
+                signal.signal(signal.SIGTERM, previous)
             if res["failed"]:
                 return 1
     except FemurbookError as exc:
