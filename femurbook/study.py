@@ -77,10 +77,17 @@ NUMERIC_FACTORS = {
 #: Whole-number factors.
 INTEGER_FACTORS = ("k",)
 #: Factors whose values are not numbers.
-CATEGORICAL_FACTORS = {"surface": "a closed femur surface file (STL, OBJ, PLY, VTK); \"\" for the LLP26 femur"}
+CATEGORICAL_FACTORS = {
+    "surface": "a closed femur surface file (STL, OBJ, PLY, VTK); \"\" for the LLP26 femur",
+    "loads": "activities as load cases, e.g. \"stance,walking,stairs\" (femurbook.loadcases); \"\" for the paper's",
+    "contact": "hip contact: \"point\" (the paper's 7 nodes) or \"distributed\"",
+    "supports": "\"fixed\" distal condyles (the paper's) or \"free\" (knee load, 3-2-1 support)",
+}
+CHOICES = {"contact": ("point", "distributed"), "supports": ("fixed", "free")}
 #: The value a factor has in a run that does not vary it (the paper's).
 DEFAULTS = {"target_strain": 1250e-6, "lazy_zone_low": 1000e-6, "lazy_zone_high": 1500e-6,
-            "resorption_strain": 250e-6, "k": 16, "edge": None, "load_scale": 1.0, "surface": ""}
+            "resorption_strain": 250e-6, "k": 16, "edge": None, "load_scale": 1.0, "surface": "", "loads": "",
+            "contact": "point", "supports": "fixed"}
 #: Keys allowed in ``[base]`` besides the factors.
 BASE_KEYS = {"quick": bool, "max_iter": int, "figures": bool, "units": str, "side": str}
 
@@ -235,7 +242,16 @@ def _check_value(source, name, v):
     """A factor value checked against what the model accepts; returns it cleaned."""
     if name in CATEGORICAL_FACTORS:
         if not isinstance(v, str):
-            _fail(source, f"factor {name}: values must be file names (strings), got {v!r}")
+            _fail(source, f"factor {name}: values must be text ({CATEGORICAL_FACTORS[name]}), got {v!r}")
+        if name in CHOICES and v not in CHOICES[name]:
+            _fail(source, f"factor {name}: {v!r} is not one of {', '.join(CHOICES[name])}")
+        if name == "loads" and v:
+            from .loadcases import parse_activities
+
+            try:
+                parse_activities(v)
+            except FemurbookError as exc:
+                _fail(source, f"factor loads: {exc}")
         return v
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         _fail(source, f"factor {name}: values must be numbers, got {v!r}")
@@ -361,6 +377,9 @@ def _check_run(study: Study, run: Run):
         _fail(study.source, f"{run.id}: surface file {cfg['surface']} does not exist")
     if cfg["surface"] and cfg["modes"]:
         _fail(study.source, f"{run.id}: shape modes apply to the LLP26 femur only, not to the surface {cfg['surface']}")
+    if cfg["load_scale"] != 1.0 and (cfg["loads"] or cfg["contact"] != "point" or cfg["supports"] != "fixed"):
+        _fail(study.source, f"{run.id}: load_scale scales the paper's load case only; not with loads, contact "
+                            "or supports changed")
     if cfg["edge"] is not None and cfg["quick"]:
         _fail(study.source, "give either quick = true or an edge, not both")
 
@@ -550,7 +569,8 @@ def execute_run(run_id: str, cfg: dict, folder: str) -> dict:
                 print(msg, file=log, flush=True)
 
             summary = run_femur(out=folder, edge=edge, quick=cfg["quick"], resume=resume, progress=False,
-                                params=params, model=model, make_figures=cfg["figures"], log=say)
+                                params=params, model=model, make_figures=cfg["figures"], log=say,
+                                loads=cfg["loads"] or None, contact=cfg["contact"], supports=cfg["supports"])
         summary["calcar_mm"] = calcar_thickness(model.nodes, model.shells,
                                                 _converged_thickness(folder), model.landmarks)
         _write_json(folder / "summary.json", summary)

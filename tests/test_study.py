@@ -63,6 +63,9 @@ def _toml(d) -> str:
     ({"mode_1": {"range": [-1.0, 1.0]}}, OUTPUTS, ["mode_1", "levels"]),
     ({"mode_1": "big"}, OUTPUTS, ["mode_1", "list of values"]),
     ({}, OUTPUTS, ["[factors] is empty"]),
+    ({"loads": ["stance,jogging"]}, OUTPUTS, ["factor loads", "jogging"]),
+    ({"contact": ["spread"]}, OUTPUTS, ["factor contact", "point, distributed"]),
+    ({"supports": ["free"], "load_scale": [2.0]}, OUTPUTS, ["load_scale scales the paper's load case only"]),
 ])
 def test_study_file_errors_name_the_problem(factors, outputs, words):
     with pytest.raises(StudyError) as err:
