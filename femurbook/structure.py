@@ -2,12 +2,13 @@
 
 Units throughout: mm, N, MPa; strains are dimensionless (not microstrain).
 
-Nodes touched by a shell carry six DOFs (ux uy uz rx ry rz); bar-only nodes
-carry three (two in a plane structure), so no rotation is ever left without
-stiffness.  The sparsity pattern of the stiffness matrix is built once; re-sizing
+Nodes touched by a shell or a beam carry six DOFs (ux uy uz rx ry rz; beams and
+shells share the rotations where they meet); bar-only nodes carry three (two in a
+plane structure), so no rotation is ever left without stiffness.  The sparsity pattern of the stiffness matrix is built once; re-sizing
 bars (``set_bar_area``) or shells (``set_shell_thickness``) only recomputes the
-values, because a bar's stiffness is linear in its area and a shell's is
-t·K_membrane + t³·K_bending.
+values, because a bar's stiffness is linear in its area, a shell's is
+t·K_membrane + t³·K_bending and a circular beam's E·A·K_axial + E·I·K_flex
+(``set_beam_radius``, see :mod:`femurbook.beams`).
 """
 from __future__ import annotations
 
@@ -67,6 +68,11 @@ class Result:
         loads), "factor" (numeric factorisation; the first solve also builds the pattern and the
         symbolic analysis), "substitution" (triangular solves and refinement), "recovery"
         (reactions and strains)
+    beam_strain : (mb,) largest surface strain of each beam over both ends, |ε_axial| + r·|κ|,
+        signed as its axial strain (the beams' stimulus, :func:`femurbook.beams.surface_strains`)
+    beam_axial_strain : (mb,) axial strain of each beam, extension positive
+    beam_bending_strain : (mb, 2) bending surface strain r·|κ| at ends a and b
+    beam_force : (mb,) axial force, N, tension positive
     """
 
     displacement: np.ndarray
@@ -80,6 +86,10 @@ class Result:
     residual: float
     timings: dict = field(default_factory=dict)
     residual_bound: float = float("nan")
+    beam_strain: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    beam_axial_strain: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    beam_bending_strain: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    beam_force: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class Structure:
@@ -113,6 +123,10 @@ class Structure:
         self.shell_nu = np.zeros(0)
         self.membrane = None
         self.bending = None
+        self.beams = np.zeros((0, 2), dtype=np.int64)
+        self.beam_radius = np.zeros(0)
+        self.beam_E = np.zeros(0)
+        self.beam_nu = np.zeros(0)
         self._fixed = np.zeros((n, 6), dtype=bool)
         self._fixed_explicit_rotation = np.zeros((n, 3), dtype=bool)
         self._load = np.zeros((n, 6))
@@ -236,6 +250,47 @@ class Structure:
         self.bending = bending
         self._pattern = None
 
+    def add_beams(self, conn, radius=None, E: float = 18000.0, nu: float = 0.3, *, area=None) -> None:
+        """Add two-node Euler–Bernoulli beams of circular section (:mod:`femurbook.beams`).
+
+        Give ``radius`` in mm or ``area`` in mm² (r = √(A/π)), scalar or (m,); ``E`` in
+        MPa and ``nu`` in (−1, 0.5) (G = E/(2(1+ν)) for torsion), scalar or (m,). Beam
+        nodes get rotations, shared with any shell meeting them.
+        """
+        if self.dim != 3:
+            raise FemurbookError("beams need 3D nodes: this is a plane (n, 2) structure")
+        if (radius is None) == (area is None):
+            raise FemurbookError("give the beams either a radius (mm) or an area (mm²), not both or neither")
+        c = self._connectivity(conn, 2, "beam")
+        m = len(c)
+        r = (_positive_finite("beam radius", radius, m) if area is None
+             else np.sqrt(_positive_finite("beam area", area, m) / np.pi))
+        Ev = _positive_finite("Young's modulus E of the beams", E, m)
+        nuv = np.asarray(nu, dtype=float)
+        nuv = np.full(m, float(nuv)) if nuv.ndim == 0 else nuv
+        if nuv.shape != (m,) or not np.all(np.isfinite(nuv) & (nuv > -1.0) & (nuv < 0.5)):
+            raise FemurbookError(f"Poisson's ratio nu of the beams must be a scalar or {m} values in (-1, 0.5)")
+        L = np.linalg.norm(self.nodes[c[:, 1]] - self.nodes[c[:, 0]], axis=1)
+        scale = np.ptp(self.nodes, axis=0).max() if self.n_nodes > 1 else 1.0
+        short = np.flatnonzero(L <= 1e-12 * max(scale, 1e-300))
+        if short.size:
+            i = short[0]
+            raise FemurbookError(f"beam {i} joins nodes {c[i, 0]} and {c[i, 1]}, which coincide: a zero-length beam")
+        key = np.sort(np.vstack([self.beams, c]), axis=1)
+        if len(np.unique(key, axis=0)) < len(key):
+            dup_key = _first_duplicate(key)
+            i, j = np.flatnonzero(np.all(key == dup_key, axis=1))[:2]
+            raise FemurbookError(f"duplicate beam: beams {i} and {j} both join nodes {dup_key[0]} and {dup_key[1]}")
+        self.beams = np.vstack([self.beams, c])
+        self.beam_radius = np.concatenate([self.beam_radius, r])
+        self.beam_E = np.concatenate([self.beam_E, Ev])
+        self.beam_nu = np.concatenate([self.beam_nu, nuv])
+        self._pattern = None
+
+    def set_beam_radius(self, radius) -> None:
+        """Re-size every beam (radius in mm, scalar or (m,)): A and I follow; connectivity and pattern kept."""
+        self.beam_radius = _positive_finite("beam radius", radius, len(self.beams))
+
     def _parse_dofs(self, dofs) -> list[int]:
         if isinstance(dofs, str):
             tokens = dofs.replace(",", " ").split()
@@ -281,9 +336,9 @@ class Structure:
         np.add.at(self._load[:, : self.dim], ids, F)
 
     def add_moment(self, node_ids, moment) -> None:
-        """Add nodal moments, N·mm (shell nodes only: bar-only nodes have no rotations)."""
+        """Add nodal moments, N·mm (shell or beam nodes only: bar-only nodes have no rotations)."""
         if self.dim != 3:
-            raise FemurbookError("moments need a 3D structure with shells")
+            raise FemurbookError("moments need a 3D structure with shells or beams")
         ids, M = self._vector_load(node_ids, moment, "moment", 3)
         np.add.at(self._load[:, 3:], ids, M)
 
@@ -307,11 +362,13 @@ class Structure:
     # --------------------------------------------------------------- assembly
     def _build_pattern(self) -> dict:
         n, d = self.n_nodes, self.dim
-        if len(self.bars) == 0 and len(self.shells) == 0:
-            raise FemurbookError("the structure has no elements: add bars or shells before solving")
+        if len(self.bars) == 0 and len(self.shells) == 0 and len(self.beams) == 0:
+            raise FemurbookError("the structure has no elements: add bars, shells or beams before solving")
         is_shell_node = np.zeros(n, dtype=bool)
         is_shell_node[self.shells.ravel()] = True
-        ndof = np.where(is_shell_node, 6, d)
+        rotational = is_shell_node.copy()  # nodes with rotations: shell and beam nodes
+        rotational[self.beams.ravel()] = True
+        ndof = np.where(rotational, 6, d)
         start = np.concatenate([[0], np.cumsum(ndof)[:-1]])
         dof = np.full((n, 6), -1, dtype=np.int64)
         for c in range(6):
@@ -320,16 +377,17 @@ class Structure:
         total = int(ndof.sum())
 
         # supports: explicit rotation fixes at bar-only nodes are an error
-        bad = np.argwhere(self._fixed_explicit_rotation & ~is_shell_node[:, None])
+        bad = np.argwhere(self._fixed_explicit_rotation & ~rotational[:, None])
         if bad.size:
             i, c = bad[0]
             raise FemurbookError(
                 f"node {i} carries no rotations (only bars meet there), so its DOF '{DOF_NAMES[3 + c]}' cannot be fixed"
             )
-        bad = np.argwhere((self._load[:, 3:] != 0) & ~is_shell_node[:, None])
+        bad = np.argwhere((self._load[:, 3:] != 0) & ~rotational[:, None])
         if bad.size:
             i = bad[0][0]
-            raise FemurbookError(f"a moment is applied at node {i}, where only bars meet: moments need shell nodes")
+            raise FemurbookError(
+                f"a moment is applied at node {i}, where only bars meet: moments need shell nodes or beam nodes")
         fixed_mask = self._fixed & (dof >= 0)
         fixed = np.zeros(total, dtype=bool)
         fixed[dof[fixed_mask]] = True
@@ -358,6 +416,12 @@ class Structure:
                 pat["shell_kb_thickness"] = self.shell_thickness.copy()
             pat["shell_edof"] = dof[self.shells].reshape(len(self.shells), 18)
             edofs.append(pat["shell_edof"])
+        if len(self.beams):
+            from . import beams as _beams
+
+            pat["beam_length"], pat["beam_frame"] = _beams.beam_geometry(self.nodes, self.beams)
+            pat["beam_edof"] = dof[self.beams].reshape(len(self.beams), 12)
+            edofs.append(pat["beam_edof"])
 
         # map every element-matrix entry whose row and column are free into CSR slots
         rows = np.concatenate([free_index[e][:, :, None].repeat(e.shape[1], 2).ravel() for e in edofs])
@@ -388,6 +452,11 @@ class Structure:
             blocks.append(({"bar": pat["bar_unit"]}, len(self.bars)))
         if len(self.shells):
             blocks.append(({"membrane": pat["shell_km"], "bending": pat["shell_kb"]}, len(self.shells)))
+        if len(self.beams):
+            from . import beams as _beams
+
+            k_axial, k_flex = _beams.unit_matrices(pat["beam_length"], pat["beam_frame"], self.beam_nu)
+            blocks.append(({"beam_axial": k_axial, "beam_flex": k_flex}, len(self.beams)))
         out, offset, kept = {}, 0, 0
         for (mats, n_el), w in zip(blocks, widths):
             keep = pat["keep"][offset:offset + n_el * w * w]
@@ -395,6 +464,8 @@ class Structure:
             cols = np.repeat(np.arange(n_el), w * w)[keep]
             for name, mat in mats.items():
                 out[name] = sp.csr_matrix((mat.ravel()[keep], (rows, cols)), shape=(nnz, n_el))
+                if name.startswith("beam"):
+                    out[name].eliminate_zeros()  # storage only: K_axial has 36 non-zeros of 144
             offset, kept = offset + keep.size, kept + rows.size
         return out
 
@@ -403,8 +474,8 @@ class Structure:
             self._pattern = self._build_pattern()
         return self._pattern
 
-    def _element_matrices(self, pat: dict) -> list[np.ndarray]:
-        """Current element stiffness matrices, one (ne, nd, nd) array per element kind."""
+    def _element_matrices(self, pat: dict, beams: bool = True) -> list[np.ndarray]:
+        """Current element stiffness matrices, one (ne, nd, nd) array per element kind (bars, shells, beams)."""
         out = []
         if len(self.bars):
             out.append((self.bar_E * self.bar_area)[:, None, None] * pat["bar_unit"])
@@ -422,6 +493,13 @@ class Structure:
                     )
                     pat["shell_kb_thickness"] = self.shell_thickness.copy()
                 out.append(t * pat["shell_km"] + pat["shell_kb"])
+        if beams and len(self.beams):
+            from . import beams as _beams
+
+            k_axial, k_flex = _beams.unit_matrices(pat["beam_length"], pat["beam_frame"], self.beam_nu)
+            sec = _beams.circle_section(self.beam_radius)
+            out.append((self.beam_E * sec["A"])[:, None, None] * k_axial
+                       + (self.beam_E * sec["I"])[:, None, None] * k_flex)
         return out
 
     def stiffness(self) -> sp.csr_matrix:
@@ -439,6 +517,12 @@ class Structure:
                 t = self.shell_thickness
                 data += S["membrane"] @ t
                 data += S["bending"] @ t**3
+            if "beam_axial" in S:
+                from .beams import circle_section
+
+                sec = circle_section(self.beam_radius)
+                data += S["beam_axial"] @ (self.beam_E * sec["A"])
+                data += S["beam_flex"] @ (self.beam_E * sec["I"])
         nf = pat["nfree"]
         return sp.csr_matrix((data, pat["csr_indices"], pat["csr_indptr"]), shape=(nf, nf))
 
@@ -446,8 +530,15 @@ class Structure:
         """K u for every DOF (supports included), from element-level products."""
         f = np.zeros(pat["total"])
         edofs = [pat[k] for k in ("bar_edof", "shell_edof") if k in pat]
-        for ke, edof in zip(self._element_matrices(pat), edofs):
+        for ke, edof in zip(self._element_matrices(pat, beams=False), edofs):
             fe = np.einsum("eij,ej->ei", ke, u_full[edof])
+            f += np.bincount(edof.ravel(), weights=fe.ravel(), minlength=pat["total"])
+        if len(self.beams):
+            from . import beams as _beams
+
+            edof = pat["beam_edof"]
+            fe = _beams.end_forces(pat["beam_length"], pat["beam_frame"], self.beam_E, self.beam_nu,
+                                   self.beam_radius, u_full[edof])
             f += np.bincount(edof.ravel(), weights=fe.ravel(), minlength=pat["total"])
         return f
 
@@ -576,6 +667,15 @@ class Structure:
         else:
             shell_strain, membrane = np.zeros(0), np.zeros((0, 3, 3))
             surface = {"top": np.zeros((0, 3)), "bottom": np.zeros((0, 3))}
+        beam = {}
+        if len(self.beams):
+            from . import beams as _beams
+
+            rec = _beams.surface_strains(pat["beam_length"], pat["beam_frame"], self.beam_radius,
+                                         u_full[pat["beam_edof"]])
+            beam = dict(beam_strain=rec["surface"], beam_axial_strain=rec["axial"],
+                        beam_bending_strain=rec["bending"],
+                        beam_force=self.beam_E * _beams.circle_section(self.beam_radius)["A"] * rec["axial"])
         return Result(
             displacement=node_u[:, :d].copy(),
             rotation=node_u[:, 3:].copy(),
@@ -587,6 +687,7 @@ class Structure:
             reactions=reactions,
             residual=residual,
             residual_bound=residual_bound,
+            **beam,
         )
 
     # ---------------------------------------------------------------- helpers
@@ -594,6 +695,11 @@ class Structure:
     def bar_length(self) -> np.ndarray:
         """Length of every bar, mm."""
         return np.linalg.norm(self.nodes[self.bars[:, 1]] - self.nodes[self.bars[:, 0]], axis=1)
+
+    @property
+    def beam_length(self) -> np.ndarray:
+        """Length of every beam, mm."""
+        return np.linalg.norm(self.nodes[self.beams[:, 1]] - self.nodes[self.beams[:, 0]], axis=1)
 
     @property
     def shell_area(self) -> np.ndarray:
