@@ -62,9 +62,34 @@ class CheckpointError(FemurbookError):
 
 
 # ------------------------------------------------------------------ geometry
+def trabeculae(structure) -> str:
+    """The structure's trabecular element kind, "bars" or "beams" (a structure with beams and no bars).
+
+    ``adapt`` re-sizes that kind by the paper's rule; its "bars" in the history and the
+    result are then the beams (radius, sections, effective count), with the beams'
+    largest surface strain (axial plus bending) as the stimulus.
+    """
+    nb, nbeam = len(structure.bars), len(getattr(structure, "beams", ()))
+    if nb and nbeam:
+        raise FemurbookError("adapt re-sizes one trabecular element kind: this structure has both bars and beams")
+    return "beams" if nbeam else "bars"
+
+
+def _set_radius(structure, kind: str, radius) -> None:
+    if kind == "beams":
+        structure.set_beam_radius(radius)
+    else:
+        structure.set_bar_area(bar_area(radius))
+
+
+def _stimulus(result, kind: str) -> np.ndarray:
+    """Bars: axial strain. Beams: largest surface strain, |ε_axial| + r·|κ| (signed as the axial strain)."""
+    return result.beam_strain if kind == "beams" else result.bar_strain
+
+
 def bar_lengths(structure) -> np.ndarray:
-    """Length (mm) of every bar of the structure."""
-    return structure.bar_length
+    """Length (mm) of every trabecular element (bar, or beam if the structure has beams)."""
+    return structure.beam_length if trabeculae(structure) == "beams" else structure.bar_length
 
 
 def shell_areas(structure) -> np.ndarray:
@@ -235,6 +260,10 @@ def model_fingerprint(structure, params: AdaptationParameters, bar_sections0, sh
         a = np.ascontiguousarray(arr)
         h.update(str(a.shape).encode() + str(a.dtype).encode())
         h.update(a.tobytes())
+    if len(getattr(structure, "beams", ())):  # beams as trabeculae (bar-only fingerprints are unchanged)
+        for arr in (structure.beams, structure.beam_E, structure.beam_nu):
+            a = np.ascontiguousarray(arr)
+            h.update(b"beams" + str(a.shape).encode() + a.tobytes())
     d = params.to_dict()
     d.pop("max_iterations")
     h.update(json.dumps(d, sort_keys=True).encode())
@@ -277,7 +306,8 @@ def _percentiles(x: np.ndarray) -> list[float]:
     return [float(p[0]), float(p[1]), float(p[2]), float(x.max())]
 
 
-def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, t_solve, t_wall):
+def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, t_solve, t_wall,
+            kind="bars"):
     eff = effective_bars(radius, params)
     row = dict(iteration=i, effective_bars=int(eff.sum()),
                effective_fraction=float(eff.mean()) if eff.size else np.nan,
@@ -289,7 +319,7 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
         c = convergence(prev_radius, radius, prev_thickness, thickness, params)
         row.update(bars_unchanged=c.bars_unchanged, shells_unchanged=c.shells_unchanged,
                    effective_change=c.effective_change, converged=c.converged)
-    eb = np.abs(r.bar_strain[eff]) if radius.size else np.zeros(0)
+    eb = np.abs(_stimulus(r, kind)[eff]) if radius.size else np.zeros(0)
     es = np.abs(r.shell_strain) if thickness.size else np.zeros(0)
     for name, vals in (("bar", eb), ("shell", es)):
         for q, v in zip(("p05", "p50", "p95", "max"), _percentiles(vals)):
@@ -344,7 +374,9 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
 
     ``bar_radius`` (mm, scalar or (m,)) and ``shell_thickness`` (mm, scalar or (k,))
     are the starting sizes (default: ``params.initial_bar_radius`` / ``initial_shell_thickness``),
-    snapped to sections. Bars get area π r². ``checkpoint``: path of a ``.npz`` written
+    snapped to sections. Bars get area π r²; a structure with beams instead of bars has its
+    beams re-sized (radius; area and second moment follow) with their largest surface
+    strain as the stimulus (:func:`trabeculae`). ``checkpoint``: path of a ``.npz`` written
     after every finished iteration; with ``resume=True`` an existing one is continued
     (a checkpoint of another model is refused with :class:`CheckpointError`, untouched).
     ``progress`` shows a tqdm bar. The structure is left sized as the last state.
@@ -357,9 +389,10 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     """
     if not isinstance(params, AdaptationParameters):
         raise ParameterError("params must be an AdaptationParameters (e.g. femurbook.mechanostat.PAPER)")
-    m, k = len(structure.bars), len(structure.shells)
+    kind = trabeculae(structure)
+    m, k = len(structure.beams if kind == "beams" else structure.bars), len(structure.shells)
     if m == 0 and k == 0:
-        raise FemurbookError("the structure has no bars or shells to adapt")
+        raise FemurbookError("the structure has no bars, beams or shells to adapt")
     r0 = np.broadcast_to(np.asarray(params.initial_bar_radius if bar_radius is None else bar_radius, float), (m,))
     t0 = np.broadcast_to(np.asarray(params.initial_shell_thickness if shell_thickness is None else shell_thickness,
                                     float), (k,))
@@ -406,21 +439,21 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
             radius = params.bar_radius.size_of(states_b[i]) if m else np.zeros(0)
             thick = params.shell_thickness.size_of(states_s[i]) if k else np.zeros(0)
             if m:
-                structure.set_bar_area(bar_area(radius))
+                _set_radius(structure, kind, radius)
             if k:
                 structure.set_shell_thickness(thick)
             t = time.perf_counter()
             r, extra = _solve_state(structure, cases, stimulus, cycles)
             t_solve = time.perf_counter() - t
-            if (m and not np.all(np.isfinite(r.bar_strain))) or (k and not np.all(np.isfinite(r.shell_strain))):
+            if (m and not np.all(np.isfinite(_stimulus(r, kind)))) or (k and not np.all(np.isfinite(r.shell_strain))):
                 raise FemurbookError(f"the solve of iteration {i} gave non-finite strains")
             prev_r = params.bar_radius.size_of(states_b[i - 1]) if i and m else (np.zeros(0) if i else None)
             prev_t = params.shell_thickness.size_of(states_s[i - 1]) if i and k else (np.zeros(0) if i else None)
             row = _record(i, r, radius, thick, prev_r, prev_t, lengths, areas, loads, params, t_solve,
-                          time.perf_counter() - start)
+                          time.perf_counter() - start, kind)
             row.update(extra)
             rows.append(row)
-            last_strain = (np.asarray(r.bar_strain, float).copy() if m else np.zeros(0),
+            last_strain = (np.asarray(_stimulus(r, kind), float).copy() if m else np.zeros(0),
                            np.asarray(r.shell_strain, float).copy() if k else np.zeros(0))
             converged = bool(row["converged"])
             if not converged and i < params.max_iterations:

@@ -3,6 +3,7 @@
     femurbook run                      # default (paper-scale) mesh, paper's parameters
     femurbook run --quick              # coarse mesh, a one-minute preview
     femurbook run --resume             # continue an interrupted run in the same folder
+    femurbook run --trabeculae beams   # trabeculae as beams (axial + bending) instead of bars
 
 Writes to ``--out`` (default ``femurbook-results/``): ``summary.json``, ``history.csv``,
 the figures as PNG, a 3D picture (``femur_3d.png``) and an animation of the adaptation
@@ -164,7 +165,8 @@ def figures(out: Path, model, result: AdaptationResult) -> list[str]:
 def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=None, resume: bool = False,
               force: bool = False, progress: bool = True, params: AdaptationParameters = PAPER, model=None,
               make_figures: bool = True, log=print, render_3d: bool = True, loads=None, contact: str = "point",
-              supports: str = "fixed", stimulus: str = "max", body_weight=None) -> dict:
+              supports: str = "fixed", stimulus: str = "max", body_weight=None,
+              trabeculae: str = "bars") -> dict:
     """Build the femur, adapt it to convergence, measure it and write everything to ``out``.
 
     ``model``: an already built model (anything with the attributes of
@@ -178,7 +180,11 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     (the paper's 7 nodes) or "distributed", ``supports`` "fixed" (the paper's condyles) or
     "free" (knee load and a 3-2-1 support), ``stimulus`` "max" or "daily" (needs each case's
     cycles), ``body_weight`` N for the %BW activities. The defaults are the paper's run, unchanged.
+    ``trabeculae``: "bars" (the paper) or "beams" (Euler–Bernoulli beams, stimulus their largest
+    surface strain: :mod:`femurbook.beams`).
     """
+    if trabeculae not in ("bars", "beams"):
+        raise FemurbookError(f"--trabeculae must be 'bars' or 'beams', got {trabeculae!r}")
     from . import loadcases as _lc
 
     bw = _lc.BODY_WEIGHT if body_weight is None else body_weight
@@ -205,15 +211,21 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         log(f"building the femur model ({'quick, ' if quick else ''}edge {edge or ('%g mm' % QUICK_EDGE if quick else 'default')}) ...")
         model = build_femur(edge, quick)
     t_build = time.perf_counter() - t0
-    s = _lc.structure(model, supports) if beyond else model.structure()
+    if beyond and trabeculae != "bars":
+        raise FemurbookError("--trabeculae beams runs the paper's load case only: it is not combined with "
+                             "--loads, --contact or --supports yet")
+    s = _lc.structure(model, supports) if beyond else (
+        model.structure() if trabeculae == "bars" else model.structure(trabeculae=trabeculae))
     case_loads = _lc.case_loads(model, cases, contact, supports) if beyond else None
-    log(f"model: {len(model.nodes):,} nodes, {len(model.bars):,} bars, {len(model.shells):,} shells "
+    log(f"model: {len(model.nodes):,} nodes, {len(model.bars):,} {trabeculae}, {len(model.shells):,} shells "
         f"(built in {t_build:.1f} s)")
     run_info = {"femurbook_run": 1, "edge": edge, "quick": quick, "parameters": params.to_dict(),
                 "nodes": len(model.nodes), "bars": len(model.bars), "shells": len(model.shells)}
     if beyond:
         run_info["loads"] = {"cases": [c.name for c in cases], "contact": contact, "supports": supports,
                              "stimulus": stimulus}
+    if trabeculae != "bars":
+        run_info["trabeculae"] = trabeculae
     if not (out / "run.json").exists():
         _write_text(out / "run.json", json.dumps(run_info, indent=2, default=_json_default))
     t1 = time.perf_counter()
@@ -242,6 +254,8 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         supports=supports,
         stimulus=stimulus,
         body_weight_N=float(bw),
+        trabeculae=trabeculae,
+        dof=int(s.n_dof),
     )
     t_out = time.perf_counter()
     history_csv(result, out / "history.csv")
@@ -324,6 +338,8 @@ def _parser():
                    help="cycles per day for --stimulus daily, e.g. walking=6144,stairs=50")
     r.add_argument("--body-weight", type=float, default=None, metavar="N",
                    help="body weight in N for the activities given in %%BW (default: the paper's patient)")
+    r.add_argument("--trabeculae", choices=("bars", "beams"), default="bars",
+                   help="trabecular elements: bars (the paper, default) or beams (axial + bending stimulus)")
     st = sub.add_parser("study", help="run a study file (many femurs, many parameters) on Dask and tabulate it")
     st.add_argument("file", help="the study file (TOML)")
     st.add_argument("--out", default=None, help="study folder (default: <file name>-study/); a restart skips finished runs")
@@ -371,7 +387,8 @@ def main(argv=None) -> int:
             run_femur(out=args.out, edge=args.edge, quick=args.quick, max_iter=args.max_iter, resume=args.resume,
                       force=args.force, progress=not args.no_progress, make_figures=not args.no_figures,
                       render_3d=not args.no_3d, loads=loads, contact=args.contact, supports=args.supports,
-                      stimulus=args.stimulus, body_weight=args.body_weight)
+                      stimulus=args.stimulus, body_weight=args.body_weight,
+                      trabeculae=args.trabeculae)
         elif args.command == "study":
             from .study import StudyError, run_study
 

@@ -116,12 +116,21 @@ class FemurModel:
         """Sum of applied forces (3,), N."""
         return self.load_forces.sum(axis=0)
 
-    def structure(self, membrane: str = "opt", shells: bool = True):
-        """The ready ``Structure``: bars, shells (unless ``shells=False``), supports, loads."""
+    def structure(self, membrane: str = "opt", shells: bool = True, trabeculae: str = "bars"):
+        """The ready ``Structure``: bars, shells (unless ``shells=False``), supports, loads.
+
+        ``trabeculae="beams"`` makes the trabecular network of Euler–Bernoulli beams of the
+        same radii instead of bars (:mod:`femurbook.beams`; the paper's future work).
+        """
         from .structure import Structure
 
+        if trabeculae not in ("bars", "beams"):
+            raise FemurbookError(f"trabeculae must be 'bars' or 'beams', got {trabeculae!r}")
         s = Structure(self.nodes)
-        s.add_bars(self.bars, self.bar_area, E=self.E)
+        if trabeculae == "beams":
+            s.add_beams(self.bars, radius=self.bar_radius, E=self.E, nu=self.nu)
+        else:
+            s.add_bars(self.bars, self.bar_area, E=self.E)
         if shells:
             s.add_shells(self.shells, self.shell_thickness, E=self.E, nu=self.nu, membrane=membrane)
         s.fix(self.fixed, "all")

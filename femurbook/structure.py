@@ -422,6 +422,9 @@ class Structure:
             pat["beam_length"], pat["beam_frame"] = _beams.beam_geometry(self.nodes, self.beams)
             pat["beam_edof"] = dof[self.beams].reshape(len(self.beams), 12)
             edofs.append(pat["beam_edof"])
+            rot = free_index[dof[np.unique(self.beams), 3:].ravel()]
+            pat["beam_rotation_free"] = np.zeros(int((~fixed).sum()), dtype=bool)
+            pat["beam_rotation_free"][rot[rot >= 0]] = True
 
         # map every element-matrix entry whose row and column are free into CSR slots
         rows = np.concatenate([free_index[e][:, :, None].repeat(e.shape[1], 2).ravel() for e in edofs])
@@ -592,6 +595,10 @@ class Structure:
         diag = K.diagonal()
         scale = np.abs(diag).max()
         zero = np.flatnonzero(np.abs(diag) <= 1e-14 * scale)
+        if zero.size and "beam_rotation_free" in pat:
+            # a beam gives every rotation at its nodes stiffness (4EI/L, GJ/L > 0) however thin it is:
+            # a near-zero beam's r⁴ makes it small against the thickest shell, never zero
+            zero = zero[~pat["beam_rotation_free"][zero]]
         if zero.size:
             raise MechanismError(self._mechanism_message(pat, zero[0], "it has no stiffness at all"))
         has = pat["dof"] >= 0

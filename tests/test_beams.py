@@ -332,3 +332,62 @@ def test_beams_need_3d():
     s = Structure(np.array([[0.0, 0], [1.0, 0]]))
     with pytest.raises(FemurbookError, match="3D"):
         s.add_beams([[0, 1]], radius=1.0)
+
+
+# ---------------------------------------------------------------- adaptation with beams
+def _toy_beams():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _toy_femur import ToyFemur
+
+    class ToyBeamFemur(ToyFemur):
+        def structure(self, trabeculae="bars"):
+            if trabeculae == "bars":
+                return super().structure()
+            s = Structure(self.nodes)
+            s.add_beams(self.bars, radius=self.bar_radius)
+            s.add_shells(self.shells, thickness=self.shell_thickness)
+            s.fix(self.fixed)
+            s.add_load(self.load_nodes, self.load_forces)
+            return s
+
+    return ToyBeamFemur()
+
+
+def test_adapt_resizes_beams_by_their_surface_strain():
+    from femurbook.adaptation import adapt, trabeculae
+    from femurbook.mechanostat import PAPER, update_bar_radius
+
+    toy = _toy_beams()
+    s = toy.structure("beams")
+    assert trabeculae(s) == "beams"
+    first = s.solve()
+    res = adapt(s, PAPER.replace(max_iterations=3), toy.bar_radius, toy.shell_thickness, progress=False)
+    # state 1 is the paper's rule applied to the beams' largest surface strain of state 0
+    expected = PAPER.bar_radius.section_index(update_bar_radius(res.bar_radius_at(0), first.beam_strain, PAPER))
+    assert np.array_equal(res.bar_sections[1], expected)
+    # bending matters: the surface strain exceeds the axial strain, and state 1 differs from the axial-only rule
+    assert np.all(np.abs(first.beam_strain) >= np.abs(first.beam_axial_strain))
+    axial_only = PAPER.bar_radius.section_index(update_bar_radius(res.bar_radius_at(0), first.beam_axial_strain))
+    assert np.mean(axial_only != expected) > 0.01
+    assert res.history["effective_bars"][0] == len(toy.bars)
+
+
+def test_run_with_beams_converges_and_records_it(tmp_path, monkeypatch):
+    import json
+
+    import femurbook.cli as cli
+
+    monkeypatch.setattr(cli, "build_femur", lambda edge=None, quick=False: _toy_beams())
+    out = tmp_path / "beams"
+    assert cli.main(["run", "--out", str(out), "--no-progress", "--no-figures", "--trabeculae", "beams"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trabeculae"] == "beams" and summary["converged"] is True
+    toy = _toy_beams()
+    rot = np.zeros(len(toy.nodes), bool)
+    rot[toy.bars.ravel()] = rot[toy.shells.ravel()] = True
+    assert summary["dof"] == 6 * rot.sum() + 3 * (~rot).sum()
+    # a beams checkpoint is not resumed as a bars run
+    assert cli.main(["run", "--out", str(out), "--no-progress", "--no-figures", "--resume"]) == 2
