@@ -7,7 +7,7 @@ analysis) and the median of ``--repeat`` re-sized solves split into assembly, fa
 substitution and recovery. With ``--adapt`` both are also run to convergence (``run_femur``,
 no figures) and the iterations and the run's time split are printed.
 Timings printed, never asserted.
-Run:  python benchmarks/beams_cost.py [--edge 9] [--repeat 5] [--adapt]
+Run:  python benchmarks/beams_cost.py [--edge 9 | --paper] [--repeat 5] [--adapt]
 """
 from __future__ import annotations
 
@@ -44,11 +44,12 @@ def measure(model, kind: str, repeat: int) -> dict:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--edge", type=float, default=QUICK_EDGE, help="tet edge, mm (default: the quick model)")
+    ap.add_argument("--paper", action="store_true", help="the default (paper-scale) femur instead of --edge")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--adapt", action="store_true", help="also run both to convergence")
     args = ap.parse_args()
-    model = build_femur(edge=args.edge)
-    print(f"femur at edge {args.edge:g} mm: {len(model.nodes):,} nodes, {len(model.bars):,} trabeculae, "
+    model = build_femur(edge=None if args.paper else args.edge)
+    print(f"femur at {'the default edge' if args.paper else f'edge {args.edge:g} mm'}: {len(model.nodes):,} nodes, {len(model.bars):,} trabeculae, "
           f"{len(model.shells):,} shells; solver {fsolve.default_backend()}")
     rows = [measure(model, kind, args.repeat) for kind in ("bars", "beams")]
     cols = ("dof", "free_dof", "k_nnz", "factor_nnz", "gflop", "first_solve_s", "assembly_s", "factor_s",

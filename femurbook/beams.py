@@ -34,8 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Index of each local component in a 12-DOF beam vector (node a then node b).
-LOCAL_DOFS = ("ux", "uy", "uz", "rx", "ry", "rz")
+from .errors import FemurbookError
 
 
 # ---------------------------------------------------------------- sections
@@ -73,7 +72,7 @@ def local_frames(d, orientation=None) -> np.ndarray:
         ez = v - np.einsum("ij,ij->i", v, ex)[:, None] * ex
     nz = np.linalg.norm(ez, axis=1, keepdims=True)
     if np.any(nz <= 1e-9):
-        raise ValueError("the orientation vector is parallel to a beam: it cannot fix the local z axis")
+        raise FemurbookError("the orientation vector is parallel to a beam: it cannot fix the local z axis")
     ez = ez / nz
     ey = np.cross(ez, ex)
     return np.stack([ex, ey, ez], axis=1)

@@ -391,3 +391,8 @@ def test_run_with_beams_converges_and_records_it(tmp_path, monkeypatch):
     assert summary["dof"] == 6 * rot.sum() + 3 * (~rot).sum()
     # a beams checkpoint is not resumed as a bars run
     assert cli.main(["run", "--out", str(out), "--no-progress", "--no-figures", "--resume"]) == 2
+
+
+def test_orientation_parallel_to_the_beam_is_refused():
+    with pytest.raises(FemurbookError, match="parallel"):
+        B.beam3e([0, 0, 0], [0, 0, 5.0], E, G, A, I, I, J, orientation=[0, 0, 1.0])
