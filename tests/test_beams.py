@@ -396,3 +396,16 @@ def test_run_with_beams_converges_and_records_it(tmp_path, monkeypatch):
 def test_orientation_parallel_to_the_beam_is_refused():
     with pytest.raises(FemurbookError, match="parallel"):
         B.beam3e([0, 0, 0], [0, 0, 5.0], E, G, A, I, I, J, orientation=[0, 0, 1.0])
+
+
+def test_element_by_element_assembly_matches_the_scatter_path():
+    """DKMT shells assemble element by element: the beams' part must equal the fixed-pattern products."""
+    X = np.array([[0.0, 0, 0], [10, 0, 0], [0, 10, 0], [0, 0, 10], [5, 5, 20]])
+    s = Structure(X)
+    s.add_shells([[0, 1, 2]], thickness=1.0)
+    s.add_beams([[2, 3], [3, 4], [1, 4]], radius=[0.5, 1.0, 1.5])
+    s.fix([0])
+    K_scatter = s.stiffness().toarray()
+    s._pattern_data()["scatter"] = {}
+    K_elements = s.stiffness().toarray()
+    assert np.allclose(K_scatter, K_elements, rtol=0, atol=1e-12 * np.abs(K_scatter).max())
