@@ -234,8 +234,9 @@ def test_calculix_single_members_in_any_orientation(tmp_path):
     other B31 sections are expanded into bricks), so its genuine beam element U1 (Luo 2008,
     Timoshenko) is used with a shear coefficient of 1e13, which makes its shear flexibility
     12EI/(kGAL²) vanish (< 1e-15 of the bending). ccx prints 7 significant digits: tolerance 2e-6.
-    (Assembled frames are compared with PyNite above: in our tests ccx 2.20's U1 gave wrong
-    answers where members of different orientations meet.)
+    (Assembled frames are compared with PyNite above: assembled, ccx 2.20's U1 gave answers that
+    changed with the members' section-direction vectors, which a circular section must not do —
+    e.g. 2.5956 mm or −0.0037 mm for the L-frame below, whose closed form is 2.5956 mm.)
     """
     ccx = shutil.which("ccx")
     if ccx is None:
@@ -409,3 +410,17 @@ def test_element_by_element_assembly_matches_the_scatter_path():
     s._pattern_data()["scatter"] = {}
     K_elements = s.stiffness().toarray()
     assert np.allclose(K_scatter, K_elements, rtol=0, atol=1e-12 * np.abs(K_scatter).max())
+
+
+def test_l_frame_out_of_plane_load_couples_bending_and_torsion():
+    """Column (height h, along z) and arm (length a, along x) built in at the base, tip load P along y:
+    uy = P a³/3EI (arm bending) + P h³/3EI (column bending) + (P a) h a/GJ (column twist × arm)."""
+    h, a, P = 500.0, 400.0, 10.0
+    s = Structure(np.array([[0.0, 0, 0], [0, 0, h], [a, 0, h]]))
+    s.add_beams([[0, 1], [1, 2]], radius=R, E=E, nu=NU)
+    s.fix([0])
+    s.add_load([2], [0, P, 0])
+    r = s.solve()
+    expected = P * a**3 / (3 * E * I) + P * h**3 / (3 * E * I) + P * a * h * a / (G * J)
+    assert r.displacement[2, 1] == pytest.approx(expected, rel=TOL)
+    assert r.rotation[1, 2] == pytest.approx(P * a * h / (G * J), rel=TOL)  # twist of the column top
