@@ -236,7 +236,8 @@ def test_calculix_single_members_in_any_orientation(tmp_path):
     12EI/(kGAL²) vanish (< 1e-15 of the bending). ccx prints 7 significant digits: tolerance 2e-6.
     (Assembled frames are compared with PyNite above: assembled, ccx 2.20's U1 gave answers that
     changed with the members' section-direction vectors, which a circular section must not do —
-    e.g. 2.5956 mm or −0.0037 mm for the L-frame below, whose closed form is 2.5956 mm.)
+    e.g. for the L-frame below with r = 8 mm, tip uy 2.5956 mm or −0.0037 mm depending on the arm's
+    vector, against the closed form's 2.5956 mm.)
     """
     ccx = shutil.which("ccx")
     if ccx is None:
