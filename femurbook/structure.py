@@ -145,8 +145,11 @@ class Structure:
 
     def formulation(self) -> dict:
         """The element kinds and formulations in this structure (what, besides sizes, shapes K)."""
-        return {"dim": self.dim, "bars": len(self.bars), "shells": len(self.shells),
-                "membrane": self.membrane, "bending": self.bending}
+        out = {"dim": self.dim, "bars": len(self.bars), "shells": len(self.shells),
+               "membrane": self.membrane, "bending": self.bending}
+        if len(self.beams):  # only when present: bar and shell structures describe themselves as before
+            out["beams"] = len(self.beams)
+        return out
 
     def _node_ids(self, node_ids, what: str = "node ids") -> np.ndarray:
         ids = np.asarray(node_ids)
