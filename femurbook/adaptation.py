@@ -353,7 +353,8 @@ def _solve_state(structure, cases, stimulus, cycles):
 
     rs = structure.solve_cases(cases)
     r = replace(rs[0], bar_strain=combine_strains([x.bar_strain for x in rs], stimulus, cycles),
-                shell_strain=combine_strains([x.shell_strain for x in rs], stimulus, cycles))
+                shell_strain=combine_strains([x.shell_strain for x in rs], stimulus, cycles),
+                beam_strain=combine_strains([x.beam_strain for x in rs], stimulus, cycles))
     compliance = 0.0
     for x, f in zip(rs, cases):
         u = np.zeros((len(f), 6))

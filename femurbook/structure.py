@@ -581,10 +581,13 @@ class Structure:
         full = np.zeros((len(L), n, 6))
         full[:, :, : L.shape[2]] = L
         pat = self._pattern_data()
-        bad = np.argwhere((full[:, :, 3:] != 0).any(axis=2) & ~pat["is_shell_node"][None])
+        rotational = pat["is_shell_node"].copy()
+        rotational[self.beams.ravel()] = True  # beam nodes carry rotations too
+        bad = np.argwhere((full[:, :, 3:] != 0).any(axis=2) & ~rotational[None])
         if bad.size:
             c, i = bad[0]
-            raise FemurbookError(f"case {c} applies a moment at node {i}, where only bars meet: moments need shell nodes")
+            raise FemurbookError(f"case {c} applies a moment at node {i}, where only bars meet: moments need shell nodes"
+                                 " or beam nodes")
         return self._solve_loads(full)
 
     def _solve_loads(self, loads: np.ndarray) -> list[Result]:
