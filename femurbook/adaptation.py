@@ -16,15 +16,16 @@ So "converged after n iterations" means n updates, and the last state is solved
 once, which gives the strains of the converged structure (Figure 6). Sizes are
 always snapped to sections, so a state is stored exactly as section indices (int16).
 
-A checkpoint (``.npz``, written to a temporary file and moved into place with
-``os.replace`` after every finished iteration) lets a run resume; the resumed run
-ends with results identical to an uninterrupted one (timings apart).
+A checkpoint (``.npz``, written atomically by :func:`femurbook.io.atomic_write` after
+every finished iteration) lets a run resume; the resumed run ends with results
+identical to an uninterrupted one (timings apart). A run killed outright (SIGKILL,
+power cut) keeps everything up to its last checkpoint; only the time that last
+checkpoint took to write is not recorded (NaN in ``checkpoint_time_s``).
 """
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FemurbookError, ParameterError
+from .io import atomic_write
 from .mechanostat import (
     PAPER, AdaptationParameters, bar_area, convergence, effective_bars, effective_sections, update_bar_radius,
     update_shell_thickness,
@@ -224,18 +226,7 @@ def _result_from_arrays(data: dict) -> AdaptationResult:
 
 # ------------------------------------------------------------------ checkpoints
 def _atomic_savez(path: Path, arrays: dict, compressed: bool = False) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as fh:
-            (np.savez_compressed if compressed else np.savez)(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    atomic_write(path, arrays, compressed=compressed)
 
 
 def _read_npz(path) -> dict:
@@ -285,7 +276,7 @@ def read_checkpoint(path, fingerprint: str | None = None) -> AdaptationResult:
     if fingerprint is not None and str(data["fingerprint"]) != fingerprint:
         raise CheckpointError(
             f"checkpoint {path} was written for a different model or different parameters; "
-            "it was left untouched: use another output folder, or start afresh without resuming"
+            "it was left untouched"
         )
     try:
         res = _result_from_arrays(data)
@@ -370,7 +361,7 @@ def _solve_state(structure, cases, stimulus, cycles):
 
 def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shell_thickness=None, *,
           checkpoint=None, resume: bool = False, progress: bool = True, desc: str = "adapting",
-          cases=None, stimulus: str = "max", cycles=None) -> AdaptationResult:
+          cases=None, stimulus: str = "max", cycles=None, on_checkpoint=None) -> AdaptationResult:
     """Run the mechanostat iteration on ``structure`` until converged or ``params.max_iterations``.
 
     ``bar_radius`` (mm, scalar or (m,)) and ``shell_thickness`` (mm, scalar or (k,))
@@ -380,7 +371,8 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     strain as the stimulus (:func:`trabeculae`). ``checkpoint``: path of a ``.npz`` written
     after every finished iteration; with ``resume=True`` an existing one is continued
     (a checkpoint of another model is refused with :class:`CheckpointError`, untouched).
-    ``progress`` shows a tqdm bar. The structure is left sized as the last state.
+    ``progress`` shows a tqdm bar. ``on_checkpoint(iteration)`` is called after every
+    checkpoint write. The structure is left sized as the last state.
 
     ``cases`` (c, n, 6): several load cases (N, N·mm) solved each iteration with one
     factorisation instead of the structure's own loads; an element's stimulus is then
@@ -434,6 +426,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     bar = tqdm(total=params.max_iterations, initial=max(len(rows) - 1, 0), desc=desc, unit="it",
                disable=not progress, leave=True)
     start = time.perf_counter() - elapsed
+    untimed = -1
     try:
         while len(rows) < len(states_b):
             i = len(rows)
@@ -472,8 +465,19 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
                 _write_checkpoint(checkpoint, fp, _make_result(params, rows, states_b, states_s, last_strain,
                                                                converged, lengths, areas))
                 row["checkpoint_time_s"] = time.perf_counter() - t
+                # the file holds this row without its own write time: written again at the end
+                untimed = len(rows)
+                if on_checkpoint is not None:
+                    on_checkpoint(i)
     finally:
         bar.close()
+        if checkpoint is not None and untimed == len(rows) and len(rows) <= len(states_b):
+            try:  # the last checkpoint again, now with the time its first write took
+                _write_checkpoint(checkpoint, fp, _make_result(params, rows, states_b, states_s, last_strain,
+                                                               converged, lengths, areas))
+            except FemurbookError:
+                pass  # e.g. the disk filled up: the checkpoint written before stays valid
+
     return _make_result(params, rows, states_b[: len(rows)], states_s[: len(rows)], last_strain, converged,
                         lengths, areas)
 
@@ -501,7 +505,5 @@ def history_csv(result: AdaptationResult, path) -> Path:
             v = result.history[c][i]
             vals.append(str(int(v)) if isinstance(v, (np.integer, np.bool_, bool)) else repr(float(v)))
         lines.append(",".join(vals))
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    atomic_write(path, "\n".join(lines) + "\n")
     return path

@@ -11,21 +11,27 @@ the figures as PNG, a 3D picture (``femur_3d.png``) and an animation of the adap
 ``results.md`` (our numbers next to the paper's). A folder that holds another run's
 results is never overwritten unless ``--force`` is given. The same steps are available
 from Python as :func:`run_femur` (chapter 6 uses it).
+
+Nothing a user had is lost: every argument is checked and the model built (or loaded)
+before the output folder is touched; a ``--force`` run removes the old results only
+once its own first checkpoint is written; a lock keeps a second run out of the folder;
+every file is written atomically (:mod:`femurbook.io`).
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .adaptation import AdaptationResult, adapt, history_csv
+from . import io as _io
+from .adaptation import AdaptationResult, CheckpointError, adapt, history_csv, read_checkpoint
 from .errors import FemurbookError
 from .femur import QUICK_EDGE  # target tet edge (mm) of ``--quick``
+from .io import atomic_write
 from .mechanostat import PAPER, AdaptationParameters
 
 #: Files a run writes; a folder holding any of them is "another run's folder".
@@ -45,27 +51,71 @@ def _json_default(o):
 
 
 def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    atomic_write(path, text)
 
 
-def prepare_folder(out, resume: bool = False, force: bool = False) -> Path:
-    """Check the output folder: refuse one holding another run's results unless resuming or forced."""
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a run; ``iteration`` is the last checkpointed one (None: none yet)."""
+
+    def __init__(self, out, iteration):
+        super().__init__(out, iteration)
+        self.out, self.iteration = Path(out), iteration
+
+
+def _whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def check_arguments(out, edge=None, max_iter=None, resume: bool = False, force: bool = False) -> Path:
+    """The cheap checks of a run's arguments, named as the command-line flags; returns ``out`` as a Path."""
+    if out is None or not str(out).strip():
+        raise FemurbookError("--out must name a folder, got an empty name")
+    if edge is not None and (isinstance(edge, (bool, np.bool_)) or not isinstance(edge, (int, float, np.number))
+                             or not np.isfinite(edge) or edge <= 0):
+        raise FemurbookError(f"--edge must be a positive length in mm, got {edge!r}")
+    if max_iter is not None and not (_whole(max_iter) and max_iter >= 1):
+        raise FemurbookError(f"--max-iter must be a whole number of iterations, at least 1; got {max_iter!r}")
+    if resume and force:
+        raise FemurbookError("--resume continues the run in --out and --force replaces it: give one of them")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise FemurbookError(f"--out {out} exists and is not a folder")
+    return out
+
+
+def prepare_folder(out, resume: bool = False, force: bool = False, log=print) -> Path:
+    """Check the output folder without changing it: refuse a folder another run is writing to,
+    one that cannot be written, or one holding another run's results (unless resuming or
+    forced); with ``resume``, check its checkpoint can be read. Returns ``out``."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FemurbookError(f"--out {out} exists and is not a folder")
+    holder = _io.lock_holder(out)
+    if holder is not None:
+        raise _io.OutputError(f"another femurbook run (PID {holder}) is writing to {out}/; nothing was changed: "
+                              "wait for it to finish, or choose another --out")
+    _io.check_writable(out)
     present = [f for f in RUN_FILES if (out / f).exists()]
-    if present and not resume and not force:
+    checkpoint = out / "checkpoint.npz"
+    if resume:
+        if checkpoint.exists():
+            try:
+                read_checkpoint(checkpoint)
+            except CheckpointError as err:
+                raise CheckpointError(f"{err}. Nothing was changed; --force starts afresh in {out}/ (replacing "
+                                      "that run), or --out chooses another folder") from None
+        elif present:
+            raise FemurbookError(
+                f"{out}/ holds results ({', '.join(present[:3])}) but no checkpoint to resume from; nothing was "
+                "changed. Use --force to replace them, or --out to choose another folder")
+        else:
+            log(f"no checkpoint in {out}/ to resume from: starting a fresh run")
+    elif present and not force:
         raise FemurbookError(
             f"{out}/ already holds the results of a run ({', '.join(present[:3])}{', ...' if len(present) > 3 else ''}); "
             "nothing was changed. Use --resume to continue that run, --force to overwrite it, "
             "or --out to choose another folder"
         )
-    out.mkdir(parents=True, exist_ok=True)
-    if force and not resume:
-        for f in present:
-            (out / f).unlink()
     return out
 
 
@@ -94,10 +144,8 @@ def write_vtu(path, nodes, bars, shells, result: AdaptationResult) -> None:
         data["thickness_mm"].append(result.shell_thickness)
         data["strain"].append(result.shell_strain)
         data["effective"].append(np.ones(k, np.int8))
-    path = Path(path)
-    tmp = path.with_name(f".tmp-{path.name}")
-    meshio.write(tmp, meshio.Mesh(np.asarray(nodes, float), cells, cell_data=data), file_format="vtu")
-    os.replace(tmp, path)
+    mesh = meshio.Mesh(np.asarray(nodes, float), cells, cell_data=data)
+    atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
 
 
 def slice_limits(landmarks):
@@ -123,7 +171,7 @@ def figures(out: Path, model, result: AdaptationResult) -> list[str]:
     lim = slice_limits(lm)
 
     fig = plots.mechanostat_zones(result.params.mechanostat)
-    fig.savefig(out / "fig4_mechanostat_zones.png", dpi=120)
+    atomic_write(out / "fig4_mechanostat_zones.png", fig, dpi=120)
     names.append("fig4_mechanostat_zones.png")
     plt.close(fig)
 
@@ -135,7 +183,7 @@ def figures(out: Path, model, result: AdaptationResult) -> list[str]:
                             result.shell_thickness_at(s), centre=centre, normal=normal, ax=ax, title=labels[s],
                             limits=lim)
     fig.tight_layout()
-    fig.savefig(out / "fig5_coronal_slices.png", dpi=130)
+    atomic_write(out / "fig5_coronal_slices.png", fig, dpi=130)
     names.append("fig5_coronal_slices.png")
     plt.close(fig)
 
@@ -145,18 +193,18 @@ def figures(out: Path, model, result: AdaptationResult) -> list[str]:
                             centre=centre, normal=normal, strain=result.bar_strain, show=show, ax=ax,
                             title=f"converged: bars in {show}", limits=lim)
     fig.tight_layout()
-    fig.savefig(out / "fig6_tension_compression.png", dpi=130)
+    atomic_write(out / "fig6_tension_compression.png", fig, dpi=130)
     names.append("fig6_tension_compression.png")
     plt.close(fig)
 
     fig = plots.convergence_history(result.history)
-    fig.savefig(out / "convergence.png", dpi=110)
+    atomic_write(out / "convergence.png", fig, dpi=110)
     names.append("convergence.png")
     plt.close(fig)
 
     if len(model.shells):
         fig = plots.cortical_thickness_map(model.nodes, model.shells, result.shell_thickness)
-        fig.savefig(out / "cortical_thickness.png", dpi=110)
+        atomic_write(out / "cortical_thickness.png", fig, dpi=110)
         names.append("cortical_thickness.png")
         plt.close(fig)
     return names
@@ -187,6 +235,8 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         raise FemurbookError(f"--trabeculae must be 'bars' or 'beams', got {trabeculae!r}")
     from . import loadcases as _lc
 
+    # 1. everything that can be refused is refused before the folder is touched
+    out = check_arguments(out, edge, max_iter, resume, force)
     bw = _lc.BODY_WEIGHT if body_weight is None else body_weight
     cases = _lc.parse_activities(loads, bw) if isinstance(loads, str) else (list(loads) if loads else None)
     if contact not in ("point", "distributed"):
@@ -201,9 +251,7 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     cycles = [c.cycles for c in cases] if stimulus == "daily" else None
     if cycles is not None and any(c is None for c in cycles):
         raise FemurbookError("the daily stimulus needs cycles per day for every load case (--cycles)")
-    from .metrics import PAPER_RESULTS, femur_summary, paper_table
-
-    out = prepare_folder(out, resume=resume, force=force)
+    prepare_folder(out, resume=resume, force=force, log=log)
     if max_iter is not None:
         params = params.replace(max_iterations=max_iter)
     t0 = time.perf_counter()
@@ -226,13 +274,81 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
                              "stimulus": stimulus}
     if trabeculae != "bars":
         run_info["trabeculae"] = trabeculae
-    if not (out / "run.json").exists():
-        _write_text(out / "run.json", json.dumps(run_info, indent=2, default=_json_default))
-    t1 = time.perf_counter()
-    result = adapt(s, params, model.bar_radius, model.shell_thickness, checkpoint=out / "checkpoint.npz",
-                   resume=resume, progress=progress, desc="femur adaptation", cases=case_loads,
-                   stimulus=stimulus, cycles=cycles)
-    t_adapt = time.perf_counter() - t1
+
+    # 2. the folder, locked for this run
+    created = [d for d in (out, *out.parents) if not d.exists()]  # folders this run makes, deepest first
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise _io._explain(err, out, "create the folder") from err
+    lock = _io.FolderLock(out)
+    try:
+        lock.acquire()
+    except FemurbookError:
+        _remove_if_empty(out, created)
+        raise
+    state = {"checkpoint": None}
+    try:
+        present = [f for f in RUN_FILES if (out / f).exists()]
+        if present and not (resume or force):  # another run finished in the meantime
+            raise FemurbookError(f"{out}/ now holds the results of another run; nothing was changed")
+        removed = _io.clean_stale_temporaries(out)
+        if removed:
+            log(f"removed {len(removed)} temporary file(s) left by an interrupted run: {', '.join(removed)}")
+        old_files = [f for f in present if f != "checkpoint.npz"] if force else []
+
+        def on_checkpoint(i):
+            if state["checkpoint"] is None:  # this run's first checkpoint: now the old results can go
+                for f in old_files:
+                    try:
+                        (out / f).unlink()
+                    except FileNotFoundError:
+                        pass
+                _write_text(out / "run.json", json.dumps(run_info, indent=2, default=_json_default))
+            state["checkpoint"] = i
+
+        t1 = time.perf_counter()
+        result = adapt(s, params, model.bar_radius, model.shell_thickness, checkpoint=out / "checkpoint.npz",
+                       resume=resume, progress=progress, desc="femur adaptation", cases=case_loads,
+                       stimulus=stimulus, cycles=cycles, on_checkpoint=on_checkpoint)
+        t_adapt = time.perf_counter() - t1
+        if state["checkpoint"] is None:  # resumed a finished run: nothing new was checkpointed
+            on_checkpoint(result.iterations)
+        summary = _finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_figures, log,
+                          render_3d, dict(load_cases=[c.to_dict() for c in cases], contact=contact,
+                                          supports=supports, stimulus=stimulus, body_weight_N=float(bw),
+                                          trabeculae=trabeculae, dof=int(s.n_dof)))
+    except CheckpointError as err:
+        raise CheckpointError(f"{err}. Nothing was changed; --force starts afresh in {out}/ (replacing that "
+                              "run), or --out chooses another folder") from None
+    except KeyboardInterrupt:
+        last = state["checkpoint"]
+        if last is None and (out / "checkpoint.npz").exists() and resume:
+            try:
+                last = len(read_checkpoint(out / "checkpoint.npz").history["iteration"]) - 1
+            except FemurbookError:
+                pass
+        raise RunInterrupted(out, last) from None
+    finally:
+        lock.release()
+        _remove_if_empty(out, created)
+    return summary
+
+
+def _remove_if_empty(out: Path, created: list) -> None:
+    """Remove the folders this run created (``created``, deepest first) if nothing was written into them."""
+    for d in created:
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
+def _finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_figures, log,
+            render_3d=True, extra=None) -> dict:
+    """Measure the adapted femur and write the run's files (each atomically)."""
+    from .metrics import PAPER_RESULTS, femur_summary, paper_table
+
     log(result.message())
     summary = femur_summary(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), result)
     summary.update(
@@ -249,13 +365,7 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         landmarks={k: v for k, v in (getattr(model, "landmarks", {}) or {}).items()
                    if np.ndim(v) == 0 or np.size(v) <= 9},
         model_info=getattr(model, "info", {}),
-        load_cases=[c.to_dict() for c in cases],
-        contact=contact,
-        supports=supports,
-        stimulus=stimulus,
-        body_weight_N=float(bw),
-        trabeculae=trabeculae,
-        dof=int(s.n_dof),
+        **(extra or {}),
     )
     t_out = time.perf_counter()
     history_csv(result, out / "history.csv")
@@ -369,8 +479,6 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "run":
-            if args.edge is not None and not (np.isfinite(args.edge) and args.edge > 0):
-                raise FemurbookError(f"--edge must be a positive length in mm, got {args.edge}")
             loads = args.loads
             if loads is not None and loads.strip() == "help":
                 from .loadcases import describe
@@ -410,8 +518,17 @@ def main(argv=None) -> int:
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2
+    except RunInterrupted as exc:
+        again = "femurbook run --resume" + ("" if args.out == "femurbook-results" else f" --out {args.out}")
+        if exc.iteration is None:
+            print(f"femurbook: interrupted before the first iteration was saved; start again with {again}",
+                  file=sys.stderr)
+        else:
+            print(f"femurbook: interrupted after iteration {exc.iteration}; continue with --resume ({again})",
+                  file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
-        print("femurbook: interrupted; continue with --resume (the last finished iteration is saved)"
+        print("femurbook: interrupted before the run started; nothing was written"
               if args.command == "run" else "femurbook: interrupted; run the same command again to continue the "
               "study (finished runs are kept, unfinished ones resume)", file=sys.stderr)
         return 130

@@ -248,14 +248,9 @@ def mesh_domain(domain: Domain, size: float):
     if (extent / size) ** 2 > 2e6:
         raise ParameterError(f"mesh size {size} mm would give millions of triangles; choose a coarser size")
     poly = _resample(domain.outline(min(0.25 * size, 1.0), domain.fillet), size)
-    import gmsh
+    from .meshing import gmsh_session
 
-    own = not gmsh.isInitialized()
-    if own:
-        gmsh.initialize(["-noenv"], readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add(f"femurbook-{domain.name}")
+    with gmsh_session(f"femurbook-{domain.name}") as gmsh:
         geo = gmsh.model.geo
         pts = [geo.addPoint(x, y, 0.0, size) for x, y in poly]
         lines = [geo.addLine(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))]
@@ -265,15 +260,9 @@ def mesh_domain(domain: Domain, size: float):
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
         gmsh.option.setNumber("Mesh.Algorithm", 6)
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
-        gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.mesh.generate(2)
         tag, xyz, _ = gmsh.model.mesh.getNodes()
         etypes, _, enodes = gmsh.model.mesh.getElements(2)
-    finally:
-        if gmsh.isInitialized():
-            gmsh.model.remove()
-            if own:
-                gmsh.finalize()
     tri_nodes = np.concatenate([e for t, e in zip(etypes, enodes) if t == 2]).astype(np.int64)
     used = np.unique(tri_nodes)
     index = np.full(int(tag.max()) + 1, -1)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from . import landmarks as _lm
 from . import mechanostat, meshing, shape_model
 from . import surface as _surface
 from .errors import FemurbookError, GeometryError, ParameterError
+from .io import atomic_write, clean_stale_temporaries
 from .network import knn_bars
 
 #: bump when anything changes that alters the built model (invalidates the cache)
@@ -148,27 +150,37 @@ class FemurModel:
             arrays["lg__" + k] = np.asarray(v)
         arrays["info"] = np.array(json.dumps(self.info))
         arrays["material"] = np.array([self.E, self.nu])
-        path = Path(path)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")  # atomic: write, then rename
-        np.savez_compressed(tmp, **arrays)
-        os.replace(tmp, path)
-        return path
+        arrays["content_sha256"] = np.array(content_hash(arrays))
+        return atomic_write(path, arrays)
 
     @classmethod
-    def load(cls, path):
-        """Read a model written by ``save``."""
+    def load(cls, path, verify: bool = True, require_hash: bool = False):
+        """Read a model written by ``save``; ``verify``: check its content hash (files written
+        before the hash was stored have none and are read unchecked unless ``require_hash``)."""
         try:
-            z = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as err:
-            raise FemurbookError(f"cannot read femur model {path}: {err}") from err
-        with z:
-            lm = {k[4:]: (z[k].item() if z[k].ndim == 0 else z[k]) for k in z.files if k.startswith("lm__")}
-            lg = {k[4:]: z[k] for k in z.files if k.startswith("lg__")}
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise FemurbookError(f"no femur model file {path}") from None
+        except Exception as err:  # zip, zlib, format errors of a truncated or foreign file
+            raise DamagedFileError(f"femur model {path} is damaged or not a femurbook model "
+                                   f"({type(err).__name__}: {err})") from err
+        stored = arrays.pop("content_sha256", None)
+        if require_hash and stored is None:
+            raise DamagedFileError(f"femur model {path} has no content hash")
+        if verify and stored is not None and str(stored) != content_hash(arrays):
+            raise DamagedFileError(f"femur model {path} is damaged: its content does not match its hash")
+        z = arrays
+        try:
+            lm = {k[4:]: (z[k].item() if z[k].ndim == 0 else z[k]) for k in z if k.startswith("lm__")}
+            lg = {k[4:]: z[k] for k in z if k.startswith("lg__")}
             mat = z["material"]
             return cls(nodes=z["nodes"], bars=z["bars"], shells=z["shells"], bar_radius=z["bar_radius"],
                        shell_thickness=z["shell_thickness"], fixed=z["fixed"], load_nodes=z["load_nodes"],
                        load_forces=z["load_forces"], tets=z["tets"], landmarks=lm, load_groups=lg,
                        info=json.loads(str(z["info"])), E=float(mat[0]), nu=float(mat[1]))
+        except (KeyError, ValueError, IndexError) as err:
+            raise DamagedFileError(f"femur model {path} is incomplete or not a femurbook model ({err})") from err
 
     # ---------------------------------------------------------------- exports
     def to_vtu(self, path, point_data=None, cell_data=None):
@@ -194,6 +206,20 @@ class FemurModel:
         paper's 256), removed bars at the near-zero radius, fixed distal nodes, the loads,
         one static step."""
         return write_inp(self, path, params, shells, shell_element)
+
+
+class DamagedFileError(FemurbookError):
+    """A model file that cannot be trusted: truncated, altered, or not a femurbook model."""
+
+
+def content_hash(arrays: dict) -> str:
+    """SHA-256 of named arrays (names, dtypes, shapes and bytes, in name order)."""
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def write_inp(model, path, params=None, shells=True, shell_element="S3"):
@@ -235,10 +261,7 @@ def write_inp(model, path, params=None, shells=True, shell_element="S3"):
             if f[d] != 0.0:
                 lines.append(f"{n + 1}, {d + 1}, {f[d]:.12g}")
     lines += ["*NODE PRINT, NSET=NALL", "U", "*END STEP", ""]
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text("\n".join(lines))
-    os.replace(tmp, path)
+    atomic_write(path, "\n".join(lines))
     return path
 
 
@@ -294,6 +317,13 @@ def femur_surface(surface_path=None, units="mm", side="left", modes=None, divisi
     else:
         v, f = _surface.read_surface(surface_path, units=units, side=side)
     lm = _round_landmarks(_lm.femur_frame(v, f))
+    if surface_path is not None:  # an imported femur must measure like an adult femur
+        try:
+            _lm.check_ranges(lm)
+        except GeometryError as err:
+            other = "right" if side == "left" else "left"
+            raise GeometryError(f"{surface_path}: {err}; is it a {other} femur (side={other!r}), "
+                                f"and are the units {units!r}?") from None
     return quantize(_lm.to_frame(v, lm)), f, lm
 
 
@@ -394,16 +424,16 @@ def build_model(edge=None, surface=None, units="mm", side="left", modes=None, ca
     path = cache_dir() / f"femur-{key}.npz"
     if cache and path.is_file():
         try:
-            model = FemurModel.load(path)
+            model = FemurModel.load(path, require_hash=True)
             model.info["cached"] = True
             return model
-        except FemurbookError:
-            pass  # rebuild a damaged cache file
+        except FemurbookError as err:  # a damaged entry is rebuilt, and replaced atomically
+            print(f"femurbook: {err}; rebuilding the cached model", file=sys.stderr)
     v, f, lm = femur_surface(surface, units, side, modes)
     times["surface_and_landmarks"] = time.perf_counter() - t0
     volume = _surface.signed_volume(v, f)
     interior = INTERIOR_RATIO * edge
-    meshing.check_size(volume, interior)
+    meshing.check_size(volume, interior, edge=edge)
     t = time.perf_counter()
     mesh = meshing.tet_mesh(v, f, edge, interior=interior, ramp=RAMP_RATIO * edge)
     times["tet_mesh"] = time.perf_counter() - t
@@ -442,10 +472,10 @@ def build_model(edge=None, surface=None, units="mm", side="left", modes=None, ca
     check_loads(model)
     if cache:
         try:
-            path.parent.mkdir(parents=True, exist_ok=True)
+            clean_stale_temporaries(path.parent)  # left by a build killed while saving
             model.save(path)
-        except OSError:
-            pass  # a read-only cache is not an error
+        except (OSError, FemurbookError):
+            pass  # a read-only or full cache is not an error: the model is built, only not kept
     model.info["cached"] = False
     return model
 

@@ -9,6 +9,9 @@ same mesh.
 from __future__ import annotations
 
 import math
+import signal
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +48,45 @@ class TetMesh:
         return np.unique(self.triangles)
 
 
+@contextmanager
+def gmsh_session(name: str = "femurbook"):
+    """A gmsh session with femurbook's deterministic settings; yields the ``gmsh`` module.
+
+    Initialises gmsh (unless a session is already open, which is then reused and left
+    open), adds a model ``name``, and on the way out -- normally or on any error --
+    removes that model, finalises a session it opened and puts back the SIGINT handler
+    that was in place before. (gmsh resets SIGINT to the default action so that Ctrl-C
+    can stop a long mesh; its own ``finalize`` does not restore the handler, which left
+    Ctrl-C killing the process without a message.)
+    """
+    import gmsh
+
+    main_thread = threading.current_thread() is threading.main_thread()
+    handler = signal.getsignal(signal.SIGINT) if main_thread else None
+    own = not gmsh.isInitialized()
+    try:
+        if own:
+            # gmsh can only install its Ctrl-C handler from the main thread
+            gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=main_thread)
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("General.Verbosity", 1)
+        gmsh.option.setNumber("General.NumThreads", 1)
+        gmsh.model.add(name)
+        yield gmsh
+    finally:
+        try:
+            if gmsh.isInitialized():
+                try:
+                    gmsh.model.remove()
+                except Exception:  # pragma: no cover - nothing to remove
+                    pass
+                if own:
+                    gmsh.finalize()
+        finally:
+            if main_thread and handler is not None and signal.getsignal(signal.SIGINT) is not handler:
+                signal.signal(signal.SIGINT, handler)
+
+
 def estimate_nodes(volume_mm3: float, edge_mm: float) -> int:
     """Expected number of tet-mesh nodes for a volume at a target (interior) edge length."""
     return int(NODE_DENSITY * volume_mm3 / edge_mm ** 3)
@@ -55,15 +97,19 @@ def estimate_memory(n_nodes: int) -> float:
     return MEASURED_BYTES * (n_nodes / MEASURED_NODES) ** (4.0 / 3.0 if n_nodes > MEASURED_NODES else 1.0)
 
 
-def check_size(volume_mm3: float, edge_mm: float, max_gb: float = MAX_GB):
-    """Refuse a mesh size whose memory estimate is too large, before meshing; returns the node estimate."""
+def check_size(volume_mm3: float, edge_mm: float, max_gb: float = MAX_GB, edge=None):
+    """Refuse a mesh size whose memory estimate is too large, before meshing; returns the node estimate.
+
+    ``edge_mm`` is the interior edge the estimate uses; ``edge`` the (surface) edge the
+    user asked for, quoted in the message when given."""
     if not (isinstance(edge_mm, (int, float, np.floating)) and math.isfinite(edge_mm) and edge_mm > 0):
         raise ParameterError(f"edge length must be a positive number of mm, got {edge_mm!r}")
     n = estimate_nodes(volume_mm3, edge_mm)
     gb = estimate_memory(n) / 1e9
     if gb > max_gb:
+        asked = f"edge {edge_mm:g} mm" if edge is None else f"edge {edge:g} mm (interior {edge_mm:.3g} mm)"
         raise ParameterError(
-            f"edge {edge_mm:g} mm would give about {n:,} nodes and need about {gb:.0f} GB to solve; "
+            f"{asked} would give about {n:,} nodes and need about {gb:.0f} GB to solve; "
             f"the limit is {max_gb:g} GB: choose a larger edge"
         )
     return n
@@ -79,73 +125,72 @@ def tet_mesh(vertices, faces, edge: float, interior: float | None = None, ramp: 
     """
     interior = float(edge if interior is None else interior)
     ramp = float(1.5 * edge if ramp is None else ramp)
-    import gmsh
-
     v = np.asarray(vertices, float)
     f = np.asarray(faces, np.int64)
-    own = not gmsh.isInitialized()
-    if own:
-        import threading
+    from .surface import check_orientation
 
-        # gmsh's SIGINT handler can only be set from the main thread (not from a Dask worker's task)
-        gmsh.initialize(["-noenv"], readConfigFiles=False,
-                        interruptible=threading.current_thread() is threading.main_thread())
+    check_orientation(f)  # gmsh's own message for flipped faces is "overlapping facets"
     try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.Verbosity", 1)
-        gmsh.option.setNumber("General.NumThreads", 1)
-        gmsh.option.setNumber("Mesh.MaxNumThreads1D", 1)
-        gmsh.option.setNumber("Mesh.MaxNumThreads2D", 1)
-        gmsh.option.setNumber("Mesh.MaxNumThreads3D", 1)
-        gmsh.option.setNumber("Mesh.RandomSeed", seed)
-        gmsh.model.add("femur")
-        s = gmsh.model.addDiscreteEntity(2)
-        gmsh.model.mesh.addNodes(2, s, np.arange(1, len(v) + 1), v.ravel())
-        gmsh.model.mesh.addElements(2, s, [2], [np.arange(1, len(f) + 1)], [(f + 1).ravel()])
-        # split the surface into patches gmsh can parametrise; no sharp features are kept
-        gmsh.model.mesh.classifySurfaces(math.pi, True, True, math.pi)
-        gmsh.model.mesh.createGeometry()
-        surfaces = [t for _, t in gmsh.model.getEntities(2)]
-        loop = gmsh.model.geo.addSurfaceLoop(surfaces)
-        gmsh.model.geo.addVolume([loop])
-        gmsh.model.geo.synchronize()
-        if interior == edge:
-            gmsh.option.setNumber("Mesh.MeshSizeMin", edge)
-            gmsh.option.setNumber("Mesh.MeshSizeMax", edge)
-            gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
-        else:  # size = edge on the surface, interior beyond depth ramp
-            fd = gmsh.model.mesh.field.add("Distance")
-            gmsh.model.mesh.field.setNumbers(fd, "SurfacesList", surfaces)
-            gmsh.model.mesh.field.setNumber(fd, "Sampling", 20)
-            ft = gmsh.model.mesh.field.add("Threshold")
-            gmsh.model.mesh.field.setNumber(ft, "InField", fd)
-            gmsh.model.mesh.field.setNumber(ft, "SizeMin", edge)
-            gmsh.model.mesh.field.setNumber(ft, "SizeMax", interior)
-            gmsh.model.mesh.field.setNumber(ft, "DistMin", 0.0)
-            gmsh.model.mesh.field.setNumber(ft, "DistMax", ramp)
-            gmsh.model.mesh.field.setAsBackgroundMesh(ft)
-            gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
-        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 6)
-        gmsh.option.setNumber("Mesh.Algorithm3D", 1)
-        gmsh.option.setNumber("Mesh.Optimize", 1 if optimize else 0)
-        gmsh.option.setNumber("Mesh.OptimizeNetgen", 0)
-        gmsh.model.mesh.generate(3)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        coords = coords.reshape(-1, 3)
-        _, _, tet_nodes = gmsh.model.mesh.getElements(3)
-        tri_nodes = []
-        for dim, tag in gmsh.model.getEntities(2):
-            types, _, en = gmsh.model.mesh.getElements(dim, tag)
-            for t, n in zip(types, en):
-                if t == 2:
-                    tri_nodes.append(np.asarray(n))
+        with gmsh_session("femur") as gmsh:
+            _mesh_volume(gmsh, v, f, edge, interior, ramp, seed, optimize)
+            tags, coords, _ = gmsh.model.mesh.getNodes()
+            coords = coords.reshape(-1, 3)
+            _, _, tet_nodes = gmsh.model.mesh.getElements(3)
+            tri_nodes = []
+            for dim, tag in gmsh.model.getEntities(2):
+                types, _, en = gmsh.model.mesh.getElements(dim, tag)
+                for t, n in zip(types, en):
+                    if t == 2:
+                        tri_nodes.append(np.asarray(n))
+    except GeometryError:
+        raise
     except Exception as err:
         raise GeometryError(f"gmsh could not mesh the surface at edge {edge:g} mm: {err}") from err
-    finally:
-        if own:
-            gmsh.finalize()
+    return _tet_mesh_arrays(tags, coords, tet_nodes, tri_nodes)
+
+
+def _mesh_volume(gmsh, v, f, edge, interior, ramp, seed, optimize):
+    """gmsh calls that remesh the surface and fill it with tets (inside an open session)."""
+    gmsh.option.setNumber("Mesh.MaxNumThreads1D", 1)
+    gmsh.option.setNumber("Mesh.MaxNumThreads2D", 1)
+    gmsh.option.setNumber("Mesh.MaxNumThreads3D", 1)
+    gmsh.option.setNumber("Mesh.RandomSeed", seed)
+    s = gmsh.model.addDiscreteEntity(2)
+    gmsh.model.mesh.addNodes(2, s, np.arange(1, len(v) + 1), v.ravel())
+    gmsh.model.mesh.addElements(2, s, [2], [np.arange(1, len(f) + 1)], [(f + 1).ravel()])
+    # split the surface into patches gmsh can parametrise; no sharp features are kept
+    gmsh.model.mesh.classifySurfaces(math.pi, True, True, math.pi)
+    gmsh.model.mesh.createGeometry()
+    surfaces = [t for _, t in gmsh.model.getEntities(2)]
+    loop = gmsh.model.geo.addSurfaceLoop(surfaces)
+    gmsh.model.geo.addVolume([loop])
+    gmsh.model.geo.synchronize()
+    if interior == edge:
+        gmsh.option.setNumber("Mesh.MeshSizeMin", edge)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", edge)
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
+    else:  # size = edge on the surface, interior beyond depth ramp
+        fd = gmsh.model.mesh.field.add("Distance")
+        gmsh.model.mesh.field.setNumbers(fd, "SurfacesList", surfaces)
+        gmsh.model.mesh.field.setNumber(fd, "Sampling", 20)
+        ft = gmsh.model.mesh.field.add("Threshold")
+        gmsh.model.mesh.field.setNumber(ft, "InField", fd)
+        gmsh.model.mesh.field.setNumber(ft, "SizeMin", edge)
+        gmsh.model.mesh.field.setNumber(ft, "SizeMax", interior)
+        gmsh.model.mesh.field.setNumber(ft, "DistMin", 0.0)
+        gmsh.model.mesh.field.setNumber(ft, "DistMax", ramp)
+        gmsh.model.mesh.field.setAsBackgroundMesh(ft)
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+    gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
+    gmsh.option.setNumber("Mesh.Algorithm", 6)
+    gmsh.option.setNumber("Mesh.Algorithm3D", 1)
+    gmsh.option.setNumber("Mesh.Optimize", 1 if optimize else 0)
+    gmsh.option.setNumber("Mesh.OptimizeNetgen", 0)
+    gmsh.model.mesh.generate(3)
+
+
+def _tet_mesh_arrays(tags, coords, tet_nodes, tri_nodes) -> TetMesh:
     if not len(tet_nodes) or not len(tri_nodes):
         raise GeometryError("gmsh produced no tetrahedra; is the surface closed?")
     tets = np.asarray(tet_nodes[0], np.int64).reshape(-1, 4)

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import FemurbookError
+from .io import atomic_write
 from .mechanostat import NEAR_ZERO, PAPER, AdaptationParameters
 
 #: Camera of each view: (direction from the focal point to the camera, view-up), femur frame.
@@ -466,11 +467,8 @@ def write_png(path, img) -> Path:
     """Write an image array as PNG, atomically."""
     from PIL import Image
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    Image.fromarray(np.ascontiguousarray(img, np.uint8)).save(tmp, format="PNG")
-    os.replace(tmp, path)
-    return path
+    image = Image.fromarray(np.ascontiguousarray(img, np.uint8))
+    return atomic_write(path, lambda tmp: image.save(tmp, format="PNG"))
 
 
 def render_result(model, result, state=-1, path=None, **kw) -> np.ndarray:
@@ -504,11 +502,7 @@ def animation(model, result, path, *, view="coronal", states=None, window_size=(
                 progress(i)
     durations = [1000.0 / fps] * len(frames)
     durations[-1] = 1000.0 * hold
-    path = Path(path)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.gif")
-    write_gif(tmp, frames, durations)
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, lambda tmp: write_gif(tmp, frames, durations))
 
 
 def write_gif(path, frames, durations_ms) -> None:

@@ -26,6 +26,10 @@ DOF_NAMES = ("x", "y", "z", "rx", "ry", "rz")
 
 #: A pivot smaller than this fraction of its diagonal entry marks a mechanism.
 MECHANISM_PIVOT_RATIO = 1e-11
+#: largest |coordinate| accepted, mm (a thousand km: beyond any model in mm, far inside double range)
+MAX_COORDINATE = 1e9
+#: largest |force| (N) or |moment| (N·mm) accepted at a node: far beyond any physical load
+MAX_LOAD = 1e15
 
 
 def _positive_finite(name: str, value, count: int) -> np.ndarray:
@@ -105,12 +109,23 @@ class Structure:
     """
 
     def __init__(self, nodes):
-        X = np.asarray(nodes, dtype=float)
+        try:
+            # a copy: changing the caller's array later must not change this structure
+            X = np.array(nodes, dtype=float, copy=True)
+        except (TypeError, ValueError):
+            raise FemurbookError("nodes must be an (n, 3) or (n, 2) array of coordinates in mm (numbers)") from None
         if X.ndim != 2 or X.shape[1] not in (2, 3) or len(X) == 0:
             raise FemurbookError(f"nodes must be an (n, 3) or (n, 2) array of coordinates in mm, got shape {X.shape}")
         if not np.all(np.isfinite(X)):
             bad = np.flatnonzero(~np.all(np.isfinite(X), axis=1))[0]
             raise FemurbookError(f"node {bad} has a non-finite coordinate {X[bad].tolist()}")
+        far = np.flatnonzero(np.abs(X).max(axis=1) > MAX_COORDINATE)
+        if far.size:
+            raise FemurbookError(
+                f"node {far[0]} has a coordinate of {np.abs(X[far[0]]).max():.3g} mm; coordinates beyond "
+                f"{MAX_COORDINATE:.0e} mm cannot be solved reliably in double precision: are the units mm?"
+            )
+        X.flags.writeable = False  # the assembly pattern is built from these coordinates
         self.nodes = X
         self.dim = X.shape[1]
         n = len(X)
@@ -151,30 +166,43 @@ class Structure:
             out["beams"] = len(self.beams)
         return out
 
-    def _node_ids(self, node_ids, what: str = "node ids") -> np.ndarray:
-        ids = np.asarray(node_ids)
+    def _node_ids(self, node_ids, what: str = "node ids", mask: bool = True) -> np.ndarray:
+        try:
+            ids = np.asarray(node_ids)
+        except (TypeError, ValueError):
+            raise FemurbookError(f"{what} must be node ids (whole numbers), got {node_ids!r}") from None
         if ids.dtype == bool:
+            if not mask:
+                raise FemurbookError(f"{what} must be node ids (whole numbers), got booleans (True/False)")
             if ids.shape != (self.n_nodes,):
                 raise FemurbookError(f"a boolean node mask must have {self.n_nodes} entries, got {ids.shape}")
             return np.flatnonzero(ids)
         ids = np.atleast_1d(ids)
-        if ids.size and not np.issubdtype(ids.dtype, np.integer):
-            if not np.all(np.mod(ids, 1) == 0):
-                raise FemurbookError(f"{what} must be whole numbers, got {ids.ravel()[:5].tolist()}")
-            ids = ids.astype(np.int64)
-        ids = ids.astype(np.int64)
-        bad = np.flatnonzero((ids < 0) | (ids >= self.n_nodes))
+        if ids.size == 0:
+            return ids.astype(np.int64)
+        if ids.dtype.kind not in "iuf":
+            raise FemurbookError(f"{what} must be node ids (whole numbers), got {ids.ravel()[:3].tolist()!r}")
+        if ids.dtype.kind == "f":
+            whole = np.isfinite(ids) & (np.floor(np.where(np.isfinite(ids), ids, 0.0)) == ids)
+            if not np.all(whole):
+                raise FemurbookError(f"{what} must be whole numbers, got {ids.ravel()[~whole.ravel()][:5].tolist()}")
+        bad = np.flatnonzero(((ids < 0) | (ids >= self.n_nodes)).ravel())
         if bad.size:
+            v = ids.ravel()[bad[0]]
+            shown = f"{int(v)}" if abs(v) < 1e15 else f"{float(v):g}"
             raise FemurbookError(
-                f"unknown node id {int(ids.ravel()[bad[0]])} in {what}: the structure has nodes 0 to {self.n_nodes - 1}"
+                f"unknown node id {shown} in {what}: the structure has nodes 0 to {self.n_nodes - 1}"
             )
-        return ids
+        return ids.astype(np.int64)
 
     def _connectivity(self, conn, width: int, kind: str) -> np.ndarray:
-        c = np.asarray(conn)
+        try:
+            c = np.asarray(conn)
+        except (TypeError, ValueError):
+            raise FemurbookError(f"{kind} connectivity must be an (m, {width}) array of node ids") from None
         if c.ndim != 2 or c.shape[1] != width:
             raise FemurbookError(f"{kind} connectivity must be an (m, {width}) array of node ids, got shape {c.shape}")
-        return self._node_ids(c, f"{kind} connectivity").reshape(-1, width)
+        return self._node_ids(c, f"{kind} connectivity", mask=False).reshape(-1, width)
 
     def add_bars(self, conn, area, E: float = 18000.0) -> None:
         """Add two-node bars; ``area`` in mm² (scalar or (m,)), ``E`` in MPa (scalar or (m,))."""
@@ -245,7 +273,16 @@ class Structure:
             raise FemurbookError(
                 f"shell {i} (nodes {c[i].tolist()}) is a degenerate triangle: its nodes are coincident or collinear"
             )
-        self.shells = np.vstack([self.shells, c])
+        allc = np.vstack([self.shells, c])
+        key = np.sort(allc, axis=1)
+        if len(np.unique(key, axis=0)) < len(key):
+            dup_key = _first_duplicate(key)
+            i, j = np.flatnonzero(np.all(key == dup_key, axis=1))[:2]
+            raise FemurbookError(
+                f"duplicate shell: shells {i} and {j} both join nodes {dup_key[0]}, {dup_key[1]} and {dup_key[2]}"
+                " (a triangle given twice would count its cortex twice)"
+            )
+        self.shells = allc
         self.shell_thickness = np.concatenate([self.shell_thickness, t])
         self.shell_E = np.concatenate([self.shell_E, Ev])
         self.shell_nu = np.concatenate([self.shell_nu, nuv])
@@ -331,6 +368,9 @@ class Structure:
             raise FemurbookError(f"{name} must have shape ({width},) or ({len(ids)}, {width}), got {v.shape}")
         if not np.all(np.isfinite(v)):
             raise FemurbookError(f"{name} contains NaN or infinite values")
+        if v.size and np.abs(v).max() > MAX_LOAD:
+            raise FemurbookError(f"a {name} of {np.abs(v).max():.3g} is beyond any physical load (at most "
+                                 f"{MAX_LOAD:.0e} in N or N·mm): are the units right?")
         return ids, v
 
     def add_load(self, node_ids, force) -> None:
@@ -558,6 +598,10 @@ class Structure:
             "elements that restrain it"
         )
 
+    def _overflow_message(self, fmax: float) -> str:
+        return (f"the solve overflowed double precision (largest load {fmax:.3g}): the loads, sizes or moduli "
+                "are far outside any physical range; check their units (N, mm, MPa)")
+
     def solve(self) -> Result:
         """Assemble, apply supports and loads, solve K u = f and recover strains and reactions."""
         return self._solve_loads(self._load[None])[0]
@@ -634,7 +678,10 @@ class Structure:
             if not np.all(np.isfinite(u_free)):
                 raise MechanismError("the solve produced non-finite displacements: the structure is a mechanism")
             f_norm = max(np.linalg.norm(f_free), 1e-300)
-            residual = float(np.linalg.norm(K @ u_free - f_free) / f_norm)
+            with np.errstate(over="ignore", invalid="ignore"):
+                residual = float(np.linalg.norm(K @ u_free - f_free) / f_norm)
+            if not np.isfinite(residual):
+                raise FemurbookError(self._overflow_message(float(np.abs(f_free).max()) if f_free.size else 0.0))
             residual_bound = max(_solve.REFINE_TOL, _solve.residual_floor(K, u_free, f_free) / f_norm)
             results.append(self._recover(pat, f, u_free, residual, residual_bound))
             t_rec += time.perf_counter() - t_solved
@@ -680,6 +727,8 @@ class Structure:
         else:
             shell_strain, membrane = np.zeros(0), np.zeros((0, 3, 3))
             surface = {"top": np.zeros((0, 3)), "bottom": np.zeros((0, 3))}
+        if not (np.all(np.isfinite(bar_strain)) and np.all(np.isfinite(shell_strain))):
+            raise FemurbookError(self._overflow_message(float(np.abs(f).max()) if f.size else 0.0))
         beam = {}
         if len(self.beams):
             from . import beams as _beams

@@ -277,6 +277,21 @@ def check_watertight(vertices, faces):
         raise GeometryError(f"the surface is not a manifold: {int(np.sum(counts > 2))} edges are shared by more than two triangles")
 
 
+def check_orientation(faces):
+    """Raise GeometryError unless neighbouring faces agree in orientation (each shared edge is
+    traversed in opposite directions by its two triangles)."""
+    f = np.asarray(faces, np.int64)
+    directed = _edges(f)
+    _, counts = np.unique(directed, axis=0, return_counts=True)
+    clash = int(np.sum(counts > 1))
+    if clash:
+        raise GeometryError(
+            f"inconsistent face orientation: {clash} edges are traversed in the same direction by both of "
+            "their triangles, so some faces are flipped; make the face order consistent "
+            "(femurbook.surface.orient_outward does it) and export the surface again"
+        )
+
+
 #: plausible femur length, mm (adult and child femora, generous)
 FEMUR_LENGTH_MM = (200.0, 600.0)
 UNITS = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
@@ -289,6 +304,7 @@ def check_surface(vertices, faces, units="mm"):
     if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
         raise GeometryError("surface vertices must be a finite (n, 3) array")
     check_watertight(v, f)
+    check_orientation(f)
     nb = n_bodies(f)
     if nb != 1:
         raise GeometryError(f"the surface has {nb} separate bodies; give one closed femur surface")
@@ -318,7 +334,14 @@ def read_surface(path, units="mm", side="left"):
     if side not in ("left", "right"):
         raise GeometryError(f"side must be 'left' or 'right', got {side!r}")
     import warnings
+    from pathlib import Path
 
+    path = Path(path)
+    if not path.is_file():
+        raise GeometryError(f"no surface file {path}")
+    stl_problem = _stl_problem(path) if path.suffix.lower() == ".stl" else None
+    if stl_problem:
+        raise GeometryError(f"cannot read surface {path}: {stl_problem}")
     try:
         with warnings.catch_warnings():  # meshio's STL format sniffing overflows harmlessly
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -330,11 +353,39 @@ def read_surface(path, units="mm", side="left"):
         raise GeometryError(f"{path} has no triangles; give a triangulated surface")
     f = np.concatenate(tri).astype(np.int64)
     v = np.asarray(m.points, float)[:, :3] * UNITS[units]
+    if v.size and not np.all(np.isfinite(v)):
+        bad = np.flatnonzero(~np.all(np.isfinite(v), axis=1))
+        raise GeometryError(f"surface {path} has {bad.size} vertices with NaN or infinite coordinates "
+                            f"(the first is vertex {bad[0]}); repair or export the surface again")
+    if f.size and (f.min() < 0 or f.max() >= len(v)):
+        raise GeometryError(f"surface {path} has triangles that refer to missing vertices")
     v, f = weld(v, f, tol=1e-9 * max(np.ptp(v, axis=0).max(), 1.0))  # STL stores vertices per face
     if side == "right":
         v = v * np.array([-1.0, 1.0, 1.0])
         f = f[:, ::-1].copy()
     return check_surface(v, f, units)
+
+
+def _stl_problem(path) -> str | None:
+    """What is wrong with an STL file that is neither ASCII text nor a complete binary STL (or None)."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(84)
+    if len(head) < 84:
+        return f"the file has only {size} bytes: too short for an STL surface"
+    count = int(np.frombuffer(head[80:84], "<u4")[0])
+    expected = 84 + 50 * count
+    if size == expected:
+        return None
+    if head.lstrip().startswith(b"solid"):
+        try:
+            with open(path, "rb") as fh:
+                fh.read().decode("ascii")
+            return None  # ASCII STL; meshio judges its content
+        except UnicodeDecodeError:
+            pass
+    return (f"a damaged STL: not ASCII text, and as a binary STL its header announces {count:,} triangles "
+            f"({expected:,} bytes) but the file has {size:,} bytes (truncated or not an STL file)")
 
 
 def write_surface(path, vertices, faces):
