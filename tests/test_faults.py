@@ -47,6 +47,23 @@ PAUSE_IN_WRITE = KILL_IN_WRITE.replace(
     "            while not os.path.exists(sys.argv[3]): __import__('time').sleep(0.05)"
 ).replace("main(sys.argv[3:])", "main(sys.argv[4:])")
 
+#: run.py's command line held in its n-th solve (a long solve) after touching the file argv[1]
+HOLD_IN_SOLVE = """
+import os, sys, time
+import femurbook.structure as st
+real, count, nth = st.Structure.solve, [0], int(sys.argv[2])
+def solve(self):
+    count[0] += 1
+    if count[0] == nth:
+        open(sys.argv[1], "w").close()
+        while True:
+            time.sleep(0.05)
+    return real(self)
+st.Structure.solve = solve
+from femurbook.cli import main
+sys.exit(main(sys.argv[3:]))
+"""
+
 
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
@@ -118,12 +135,13 @@ def reference(tmp_path_factory, env):
 
 # ----------------------------------------------------------------------------- kills and resume
 def test_sigkill_at_three_points_then_resume_is_bit_identical(tmp_path, env, reference):
-    # 1. while iterating: killed as soon as iteration 3 is checkpointed
-    a = tmp_path / "a"
-    p = start([*RUN, "--out", a], env)
-    wait_for(lambda: solved(a) >= 3, p)
+    # 1. while iterating: killed during the solve of iteration 4
+    a, held = tmp_path / "a", tmp_path / "held"
+    p = start([held, 5, *RUN, "--out", a], env, code=HOLD_IN_SOLVE)
+    wait_for(held.exists, p)
     p.send_signal(signal.SIGKILL)
     p.wait()
+    assert p.returncode == -signal.SIGKILL and solved(a) == 3
     # 2. inside the checkpoint write of iteration 6 (its 7th write)
     b = tmp_path / "b"
     p = start(["checkpoint.npz", 7, *RUN, "--out", b], env, code=KILL_IN_WRITE)
@@ -153,13 +171,14 @@ def test_ctrl_c_after_an_uncached_build_says_where_to_resume(tmp_path, env):
     env = dict(env, FEMURBOOK_CACHE=str(tmp_path / "empty-cache"))
     out = tmp_path / "R"
     args = ["run", "--edge", "10", "--max-iter", "5", "--no-progress", "--no-figures", "--out", out]
-    p = start(args, env)
-    wait_for(lambda: solved(out) >= 2, p)
+    held = tmp_path / "held"
+    p = start([held, 4, *args], env, code=HOLD_IN_SOLVE)  # Ctrl-C arrives during the solve of iteration 3
+    wait_for(held.exists, p)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err
-    n = solved(out)
-    assert f"interrupted after iteration {n}; continue with --resume" in err
+    assert solved(out) == 2
+    assert "interrupted after iteration 2; continue with --resume" in err
     assert "Traceback" not in err and not (out / io.LOCK_NAME).exists()
     ck = read_checkpoint(out / "checkpoint.npz")
     assert not np.isnan(ck.history["checkpoint_time_s"]).any()  # the last write's time was recorded too
