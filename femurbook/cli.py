@@ -201,7 +201,7 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     cycles = [c.cycles for c in cases] if stimulus == "daily" else None
     if cycles is not None and any(c is None for c in cycles):
         raise FemurbookError("the daily stimulus needs cycles per day for every load case (--cycles)")
-    from .metrics import PAPER_RESULTS, femur_summary, paper_table
+    from .metrics import PAPER_RESULTS, femur_summary, paper_table, stable_numbers
 
     out = prepare_folder(out, resume=resume, force=force)
     if max_iter is not None:
@@ -270,6 +270,7 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     summary["time_split_s"] = time_split(result.history, t_build, getattr(model, "info", {}),
                                           time.perf_counter() - t_out)
     summary["wall_time_s"] = time.perf_counter() - t0
+    summary = stable_numbers(summary)  # the same digits on every machine (see metrics.stable_numbers)
     _write_text(out / "results.md", "# femurbook run against the paper\n\n" + result.message() + "\n\n"
                 + paper_table(summary) + "\n" + _render_md(summary))
     _write_text(out / "summary.json", json.dumps(summary, indent=2, default=_json_default))

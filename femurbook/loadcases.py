@@ -39,6 +39,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
 
 from . import femur as _femur
@@ -85,7 +87,7 @@ def from_orthoload(force_pct) -> np.ndarray:
 
 
 #: body weight (N) at which the paper's stance hip contact equals the OrthoLoad stance peak
-BODY_WEIGHT = float(np.linalg.norm(TABLE1["hip_contact"]) / np.linalg.norm(ORTHOLOAD_2016["stance"]) * 100.0)
+BODY_WEIGHT = math.hypot(*TABLE1["hip_contact"]) / math.hypot(*ORTHOLOAD_2016["stance"]) * 100.0  # exact on any CPU
 
 ACTIVITIES = ("stance", "walking", "stairs", "sit_to_stand")
 SOURCES = {
