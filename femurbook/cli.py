@@ -347,7 +347,7 @@ def _remove_if_empty(out: Path, created: list) -> None:
 def _finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_figures, log,
             render_3d=True, extra=None) -> dict:
     """Measure the adapted femur and write the run's files (each atomically)."""
-    from .metrics import PAPER_RESULTS, femur_summary, paper_table
+    from .metrics import PAPER_RESULTS, femur_summary, paper_table, stable_numbers
 
     log(result.message())
     summary = femur_summary(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), result)
@@ -380,6 +380,7 @@ def _finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_
     summary["time_split_s"] = time_split(result.history, t_build, getattr(model, "info", {}),
                                           time.perf_counter() - t_out)
     summary["wall_time_s"] = time.perf_counter() - t0
+    summary = stable_numbers(summary)  # the same digits on every machine (see metrics.stable_numbers)
     _write_text(out / "results.md", "# femurbook run against the paper\n\n" + result.message() + "\n\n"
                 + paper_table(summary) + "\n" + _render_md(summary))
     _write_text(out / "summary.json", json.dumps(summary, indent=2, default=_json_default))
