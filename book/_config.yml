@@ -1,0 +1,41 @@
+# The femurbook web book (Jupyter Book 1.x). Build it with `python -m femurbook book`
+# (which writes _toc.yml from the chapter files and runs `jupyter-book build`), then open
+# book/_build/html/index.html. Nothing here is fetched from the web at build or read time.
+title: "femurbook: structural optimisation of the femur"
+author: the femurbook authors
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: [_build, _ext, "*.ipynb", "**.ipynb_checkpoints", README.md]
+
+execute:
+  execute_notebooks: force   # every chapter runs once per build, in a fresh kernel
+  timeout: 1800              # s per cell: chapter 6's paper-scale run when no finished run is found
+  allow_errors: false
+  run_in_temp: false         # chapters run in book/, as under pytest
+  stderr_output: show
+
+parse:
+  myst_enable_extensions: [colon_fence, dollarmath, amsmath, linkify, substitution, tasklist]
+
+bibtex_bibfiles:
+  - references.bib
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  use_edit_page_button: false
+  home_page_in_navbar: true
+
+launch_buttons:
+  notebook_interface: jupyterlab
+  thebe: false
+
+sphinx:
+  local_extensions:
+    femurbook_book: _ext
+  config:
+    nb_execution_raise_on_error: true   # a cell that raises fails the build
+    nb_ipywidgets_js: {}                # no widget manager from the web: widgets become figures
+    mathjax_path: mathjax/tex-chtml.js  # served from _static (copied by _ext/femurbook_book.py)
+    bibtex_reference_style: author_year
+    bibtex_default_style: plain

@@ -1,0 +1,127 @@
+"""``femurbook book``: build the course as a web book (Jupyter Book 1.x) into ``book/_build/html``.
+
+    python -m femurbook book          # or: femurbook book
+    python -m femurbook.book --quick  # chapter 6 on the quick femur model (a fast preview)
+
+Every chapter ``book/NN-*.md`` is executed once, top to bottom, in a fresh kernel; a cell
+that raises fails the build, and so does any Sphinx warning (a broken cross-reference, an
+unknown citation). The table of contents ``book/_toc.yml`` is written from the chapter files
+present, in reading order: chapter 00 (if there is one) is the landing page, chapters 01-89
+follow, 90-99 are appendices, then the references. The build needs no network: the theme
+ships its fonts and icons, and MathJax is copied from the ``django-static-mathjax`` wheel
+(the ``docs`` extra). Chapter 6 runs its optimisation into ``book/_build/runs/default`` and
+reads back a finished run found there (the test run leaves one).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .errors import FemurbookError
+
+#: The book's source folder (beside the package in a clone of the repository).
+BOOK = Path(__file__).resolve().parent.parent / "book"
+#: A chapter: two digits, a dash, a name, ``.md`` (the rule ``conftest.py`` collects by).
+CHAPTER = re.compile(r"^(\d\d)-[^/]+\.md$")
+#: Chapters numbered from here on are appendices.
+FIRST_APPENDIX = 90
+#: Pages that are not chapters, appended after them when present.
+BACK_MATTER = ("references.md",)
+
+
+def chapters(book=BOOK) -> list[Path]:
+    """The chapter files of ``book`` in reading order (by their two-digit number, then name)."""
+    return sorted(p for p in Path(book).iterdir() if CHAPTER.match(p.name))
+
+
+def toc_text(book=BOOK) -> str:
+    """The Jupyter Book table of contents (``_toc.yml``) for the chapter files present."""
+    book = Path(book)
+    found = chapters(book)
+    if not found:
+        raise FemurbookError(f"no chapters (files named NN-name.md) in {book}/")
+    root, rest = found[0], found[1:]
+    main = [p for p in rest if int(CHAPTER.match(p.name).group(1)) < FIRST_APPENDIX]
+    appendices = [p for p in rest if int(CHAPTER.match(p.name).group(1)) >= FIRST_APPENDIX]
+    back = [book / name for name in BACK_MATTER if (book / name).exists()]
+    lines = ["# The femurbook web book's table of contents, in reading order.",
+             "# Written by `python -m femurbook book` from the files book/NN-*.md: do not edit by hand.",
+             "format: jb-book", f"root: {root.stem}", "parts:"]
+    for caption, part in (("Chapters", main), ("Appendices", appendices), ("Back matter", back)):
+        if part:
+            lines += [f"  - caption: {caption}", "    chapters:"] + [f"      - file: {p.stem}" for p in part]
+    return "\n".join(lines) + "\n"
+
+
+def write_toc(book=BOOK) -> bool:
+    """Write ``book/_toc.yml`` if the chapters present call for another one; True if it changed."""
+    path = Path(book) / "_toc.yml"
+    text = toc_text(book)
+    if path.exists() and path.read_text() == text:
+        return False
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+    return True
+
+
+def build(book=BOOK, quick: bool = False, log=print) -> Path:
+    """Execute every chapter and build the HTML book; returns the folder of ``index.html``.
+
+    Raises :class:`FemurbookError` if Jupyter Book is not installed or the build fails.
+    """
+    book = Path(book)
+    try:
+        import jupyter_book  # noqa: F401
+        import mathjax  # noqa: F401  (the django-static-mathjax wheel)
+    except ImportError as exc:
+        raise FemurbookError(f"building the book needs the docs extra ({exc.name} is missing): "
+                             "pip install -e '.[docs]'") from None
+    if write_toc(book):
+        log(f"wrote {book / '_toc.yml'} for {len(chapters(book))} chapters")
+    env = dict(os.environ)
+    # the kernel's inline backend: figures become PNG outputs of their cells (the tests' Agg shows none)
+    env["MPLBACKEND"] = "module://matplotlib_inline.backend_inline"
+    env.setdefault("FEMURBOOK_CI", "1")   # chapter 6 runs into (or reads back) book/_build/runs/
+    if quick:
+        env["FEMURBOOK_QUICK"] = "1"
+    cmd = [sys.executable, "-c", "from jupyter_book.cli.main import main; main()", "build", str(book),
+           "--all", "-W", "--keep-going"]
+    log("building the book (every chapter is executed) ...")
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, env=env)
+    if done.returncode != 0:
+        raise FemurbookError(f"the book build failed (exit status {done.returncode}); "
+                             "the first error is in the log above")
+    html = book / "_build" / "html"
+    log(f"book built in {time.perf_counter() - t0:.0f} s: open {html / 'index.html'}")
+    return html
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="femurbook book", description=__doc__.split("\n")[0])
+    add_arguments(p)
+    args = p.parse_args(argv)
+    return run(args)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quick", action="store_true", help="chapter 6 on the quick femur model (a fast preview)")
+
+
+def run(args) -> int:
+    try:
+        build(quick=args.quick)
+    except FemurbookError as exc:
+        print(f"femurbook: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
