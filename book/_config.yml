@@ -37,5 +37,7 @@ sphinx:
     nb_execution_raise_on_error: true   # a cell that raises fails the build
     nb_ipywidgets_js: {}                # no widget manager from the web: widgets become figures
     mathjax_path: mathjax/tex-chtml.js  # served from _static (copied by _ext/femurbook_book.py)
-    bibtex_reference_style: author_year
+    bibtex_reference_style: femurbook   # author-year in round brackets (_ext/femurbook_book.py)
     bibtex_default_style: plain
+    html_context:
+      default_mode: light               # the theme's colour mode (left empty, its script logs an error)

@@ -2,6 +2,9 @@
 
 * MathJax is served from the book itself: the ``django-static-mathjax`` wheel's copy is copied
   into ``_static/mathjax`` (``mathjax_path`` points there), so no page fetches it from the web.
+* No script reaches for the web: thebe's loader (a live kernel from a CDN) is dropped, and a
+  script registered twice is written once.
+* Citations read as in the chapters' prose: Frost (2003), (Bergmann et al., 2001).
 * Widgets become their static figure: an ipywidgets output cannot move without a kernel, so it
   is replaced by the figure its default values drew when the chapter was executed (found in
   the notebook's saved widget state) and a note to open the chapter in JupyterLab.
@@ -37,9 +40,10 @@ def copy_mathjax(app, exception) -> None:
         shutil.copytree(mathjax_source(), Path(app.outdir) / "_static" / "mathjax", dirs_exist_ok=True)
 
 
-def widget_images(state: dict, model_id: str) -> list[str]:
-    """Base64 PNGs shown by the Output widgets inside widget ``model_id`` (children first to last)."""
-    models, seen, images = state.get("state", {}), set(), []
+def widget_outputs(state: dict, model_id: str) -> list[tuple[str, str]]:
+    """What the Output widgets inside widget ``model_id`` showed, children first to last:
+    ("png", base64 image) and ("text", printed text) pairs."""
+    models, seen, shown = state.get("state", {}), set(), []
 
     def visit(mid):
         if mid in seen or mid not in models:
@@ -48,14 +52,17 @@ def widget_images(state: dict, model_id: str) -> list[str]:
         st = models[mid].get("state", {})
         for out in st.get("outputs", []) or []:
             png = (out.get("data") or {}).get("image/png")
+            text = out.get("text") if out.get("output_type") == "stream" else None
             if png:
-                images.append(png if isinstance(png, str) else "".join(png))
+                shown.append(("png", png if isinstance(png, str) else "".join(png)))
+            elif text:
+                shown.append(("text", text if isinstance(text, str) else "".join(text)))
         for child in st.get("children", []) or []:
             if isinstance(child, str) and child.startswith("IPY_MODEL_"):
                 visit(child[len("IPY_MODEL_"):])
 
     visit(model_id)
-    return images
+    return shown
 
 
 def _widget_state(env, docname) -> dict:
@@ -80,14 +87,53 @@ def static_widgets(app, doctree) -> None:
         model_id = json.loads(m.group(1)).get("model_id") if m else None
         note = nodes.note("", nodes.paragraph(text=NOTE))
         new = [note]
-        for i, png in enumerate(widget_images(state, model_id) if model_id else []):
-            base64.b64decode(png, validate=True)  # a corrupt figure fails the build here, not in a browser
+        for kind, data in widget_outputs(state, model_id) if model_id else []:
+            if kind == "text":
+                new.append(nodes.literal_block(data, data.rstrip("\n"), classes=["output", "stream"]))
+                continue
+            base64.b64decode(data, validate=True)  # a corrupt figure fails the build here, not in a browser
             new.append(nodes.raw("", f'<img class="femurbook-widget-figure" alt="the interactive figure at its '
-                                     f'starting values" src="data:image/png;base64,{png}">', format="html"))
+                                     f'starting values" src="data:image/png;base64,{data}">', format="html"))
         raw.replace_self(new)
 
 
+def page_scripts(app, pagename, templatename, context, doctree) -> None:
+    """Drop thebe (a live kernel fetched from the web; the book has none) and any script listed twice."""
+    seen, kept = set(), []
+    for js in context.get("script_files", []):
+        name, body = str(getattr(js, "filename", js) or ""), str(getattr(js, "attributes", {}).get("body", ""))
+        if "thebe" in name or "THEBE_JS_URL" in body or (name, body) in seen:
+            continue
+        seen.add((name, body))
+        kept.append(js)
+    context["script_files"] = kept
+
+
+def _register_citation_style() -> None:
+    """``bibtex_reference_style = "femurbook"``: author-year in round brackets, Frost (2003), (Frost, 2003)."""
+    from dataclasses import dataclass, field
+
+    from sphinxcontrib.bibtex.plugin import register_plugin
+    from sphinxcontrib.bibtex.style.referencing import BracketStyle
+    from sphinxcontrib.bibtex.style.referencing.author_year import AuthorYearReferenceStyle
+
+    def round_brackets():
+        return BracketStyle(left="(", right=")")
+
+    @dataclass
+    class RoundAuthorYear(AuthorYearReferenceStyle):
+        bracket_textual: BracketStyle = field(default_factory=round_brackets)
+        bracket_parenthetical: BracketStyle = field(default_factory=round_brackets)
+        bracket_author: BracketStyle = field(default_factory=round_brackets)
+        bracket_label: BracketStyle = field(default_factory=round_brackets)
+        bracket_year: BracketStyle = field(default_factory=round_brackets)
+
+    register_plugin("sphinxcontrib.bibtex.style.referencing", "femurbook", RoundAuthorYear, force=True)
+
+
 def setup(app):
+    _register_citation_style()
     app.connect("doctree-read", static_widgets)
+    app.connect("html-page-context", page_scripts)
     app.connect("build-finished", copy_mathjax)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -1,0 +1,216 @@
+"""The built web book, read in a real browser (headless Debian Chromium driven by Selenium).
+
+Serves ``book/_build/html`` on 127.0.0.1 and opens every chapter page and the references:
+no console errors, no request leaving localhost, every image loaded, every formula typeset
+by the local MathJax without an error node, no raw MyST markup on the page, every internal
+link pointing at a page and anchor that exist, dropdowns that open. A screenshot of each page
+goes to ``book/_build/screenshots/``.
+
+Skipped when the book has not been built (``python -m femurbook book``) or when Chromium,
+chromedriver or Selenium is missing; with ``FEMURBOOK_BOOK_CHECK=1`` (set by ``.ci/run``)
+those are failures instead.
+"""
+from __future__ import annotations
+
+import base64
+import functools
+import http.server
+import os
+import re
+import shutil
+import tempfile
+import threading
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+import pytest
+
+from femurbook.book import BACK_MATTER, BOOK, chapters
+
+HTML = Path(os.environ.get("FEMURBOOK_BOOK_HTML", BOOK / "_build" / "html"))  # another build: for checking one
+SHOTS = BOOK / "_build" / "screenshots"
+REQUIRED = os.environ.get("FEMURBOOK_BOOK_CHECK") == "1"
+PAGES = [p.stem + ".html" for p in chapters(BOOK)] + [Path(n).stem + ".html" for n in BACK_MATTER
+                                                       if (BOOK / n).exists()]
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                  "--disable-dev-shm-usage", "--window-size=1280,1000")
+#: MyST source that must never reach a reader: directives, roles, target labels.
+RAW_MYST = re.compile(r"```\{|:::\{|\{(?:code-cell|ref|numref|eq|doc|cite(?::[tp])?|bibliography|admonition|"
+                      r"dropdown|figure|note|warning|math)\}`?|^\((?:ch\d\d[\w-]*)\)=\s*$", re.M)
+
+
+def _unavailable(reason):
+    (pytest.fail if REQUIRED else pytest.skip)(reason)
+
+
+def _binary(*names):
+    for n in names:
+        path = shutil.which(n)
+        if path:
+            return path
+    return None
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture(scope="module")
+def site():
+    """(base URL, Selenium driver) with the built book served on an ephemeral localhost port."""
+    if not (HTML / "index.html").exists():
+        _unavailable(f"the web book is not built ({HTML}/index.html missing): run `python -m femurbook book`")
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        _unavailable("selenium is not installed (pip install -e '.[docs]')")
+    browser, driver_path = _binary("chromium", "chromium-browser"), _binary("chromedriver")
+    if not (browser and driver_path):
+        _unavailable("Debian's chromium and chromium-driver are needed (apt-get install chromium chromium-driver)")
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(_Quiet, directory=str(HTML)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    profile = tempfile.mkdtemp(prefix="femurbook-chromium-")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = browser
+    for flag in CHROMIUM_FLAGS + (f"--user-data-dir={profile}",):
+        opts.add_argument(flag)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    os.environ.setdefault("SE_OFFLINE", "true")  # Selenium Manager must not look for drivers on the web
+    driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=opts)
+    driver.set_page_load_timeout(60)
+    driver.set_script_timeout(60)
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/", driver
+    finally:
+        driver.quit()
+        server.shutdown()
+        server.server_close()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+@functools.lru_cache(maxsize=None)
+def _ids(path: Path) -> frozenset:
+    return frozenset(re.findall(r'\bid="([^"]+)"', path.read_text(errors="replace")))
+
+
+def _broken_links(hrefs, base):
+    broken = []
+    for href in hrefs:
+        if not href.startswith(base):
+            continue
+        parts = urlsplit(href)
+        rel = unquote(parts.path)[1:] or "index.html"
+        target = HTML / rel
+        if target.is_dir():
+            target = target / "index.html"
+        if not target.is_file():
+            broken.append(f"{href} (no such page)")
+        elif parts.fragment and target.suffix == ".html" and unquote(parts.fragment) not in _ids(target):
+            broken.append(f"{href} (no anchor #{parts.fragment})")
+    return sorted(set(broken))
+
+
+def _requests(driver):
+    """URLs the page requested, from Chromium's performance log (network events)."""
+    import json
+
+    urls = []
+    for entry in driver.get_log("performance"):
+        msg = json.loads(entry["message"])["message"]
+        if msg.get("method") == "Network.requestWillBeSent":
+            urls.append(msg["params"]["request"]["url"])
+    return urls
+
+
+WAIT_FOR_PAGE = """
+const done = arguments[arguments.length - 1];
+window.scrollTo(0, document.body.scrollHeight);  // wake any lazily loaded image
+const images = Array.from(document.images).map(img => img.complete ? Promise.resolve() :
+    new Promise(r => { img.addEventListener('load', r); img.addEventListener('error', r); }));
+const math = (window.MathJax && MathJax.startup && MathJax.startup.promise) || Promise.resolve();
+Promise.all([math, ...images]).then(() => { window.scrollTo(0, 0); done('ok'); }, e => done('error: ' + e));
+"""
+
+INSPECT = """
+const main = document.querySelector('main') || document.body;
+const mathNodes = Array.from(document.querySelectorAll('span.math, div.math'));
+return {
+  title: document.title,
+  images: Array.from(document.images).map(i => [i.currentSrc.slice(0, 80), i.complete && i.naturalWidth > 0]),
+  math: mathNodes.length,
+  untypeset: mathNodes.filter(e => !e.querySelector('mjx-container')).map(e => e.textContent.slice(0, 60)),
+  mathErrors: Array.from(document.querySelectorAll('mjx-merror, [data-mjx-error], .MathJax_Error'))
+                .map(e => (e.getAttribute('data-mjx-error') || e.textContent).slice(0, 80)),
+  mathjax: !!(window.MathJax && MathJax.version),
+  text: main.innerText,
+  links: Array.from(document.querySelectorAll('a[href]')).map(a => a.href),
+  searchBox: !!document.querySelector('form[action*="search"] input, input[name="q"]'),
+  dropdowns: document.querySelectorAll('details.sd-dropdown, details.dropdown').length,
+  hiddenCells: Array.from(document.querySelectorAll('.cell.tag_hide-cell')).map(
+                 c => !!c.querySelector('details') && !c.querySelector('details').open),
+};
+"""
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_page_in_chromium(site, page):
+    base, driver = site
+    if not (HTML / page).exists():
+        pytest.fail(f"{page} was not built: is book/_toc.yml current? (python -m femurbook book rewrites it)")
+    driver.get_log("browser"), driver.get_log("performance")  # start this page with empty logs
+    driver.get(base + page)
+    assert driver.execute_async_script(WAIT_FOR_PAGE) == "ok"
+    info = driver.execute_script(INSPECT)
+
+    height = min(int(driver.execute_script("return document.documentElement.scrollHeight")), 16000)
+    shot = driver.execute_cdp_cmd("Page.captureScreenshot", {
+        "format": "png", "captureBeyondViewport": True,
+        "clip": {"x": 0, "y": 0, "width": 1280, "height": height, "scale": 1}})
+    (SHOTS / page.replace(".html", ".png")).write_bytes(base64.b64decode(shot["data"]))
+
+    # the browser asks any server for /favicon.ico; the book has no icon, so that 404 is not the book's
+    errors = [e["message"] for e in driver.get_log("browser")
+              if e["level"] == "SEVERE" and not e["message"].startswith(base + "favicon.ico ")]
+    assert not errors, f"console errors on {page}: {errors}"
+    outside = [u for u in _requests(driver)  # the network, not the browser's own chrome:// pages
+               if u.startswith(("http:", "https:", "ws:", "wss:", "ftp:")) and not u.startswith(base)]
+    assert not outside, f"{page} requested resources outside the book: {outside[:5]}"
+    failed = [src for src, ok in info["images"] if not ok]
+    assert not failed, f"images that did not load on {page}: {failed}"
+    source = (BOOK / page.replace(".html", ".md")).read_text()
+    if page != "references.html" and re.search(r"\bplt\.|\bplots\.", source):
+        assert info["images"], f"{page}: the chapter draws figures but the page shows none"
+    if info["math"]:
+        assert info["mathjax"], f"{page} has formulas but MathJax did not load"
+        assert not info["untypeset"], f"formulas left untypeset on {page}: {info['untypeset'][:3]}"
+    assert not info["mathErrors"], f"MathJax errors on {page}: {info['mathErrors'][:3]}"
+    raw = sorted(set(m.group(0) for m in RAW_MYST.finditer(info["text"])))
+    assert not raw, f"raw MyST markup visible on {page}: {raw}"
+    assert info["searchBox"], f"{page} has no search box"
+    broken = _broken_links(info["links"], base)
+    assert not broken, f"broken internal links on {page}: {broken}"
+    assert all(info["hiddenCells"]), f"{page}: a hide-cell solution is not folded away"
+    if info["dropdowns"]:  # a solution dropdown starts closed and opens on a click
+        opened = driver.execute_script("""
+            const d = document.querySelector('details.sd-dropdown, details.dropdown');
+            const was = d.open; d.querySelector('summary').click(); return [was, d.open];""")
+        assert opened == [False, True], f"{page}: the first dropdown does not open on a click"
+
+
+def test_search_finds_the_mechanostat(site):
+    """The search box works offline: Sphinx's own index, searched in the page."""
+    base, driver = site
+    driver.get(base + "search.html?q=mechanostat")
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    WebDriverWait(driver, 30).until(
+        lambda d: d.execute_script("return document.querySelectorAll('#search-results li').length") > 0)
+    hits = driver.execute_script("return Array.from(document.querySelectorAll('#search-results li a'))"
+                                 ".map(a => a.getAttribute('href'))")
+    assert any("05-mechanostat" in h for h in hits), hits
