@@ -76,6 +76,9 @@ def build(book=BOOK, quick: bool = False, log=print) -> Path:
     Raises :class:`FemurbookError` if Jupyter Book is not installed or the build fails.
     """
     book = Path(book)
+    if not (book / "_config.yml").is_file():
+        raise FemurbookError(f"no book sources in {book}/ (a _config.yml and the chapters): "
+                             "build from a clone of the repository, or give --book")
     try:
         import jupyter_book  # noqa: F401
         import mathjax  # noqa: F401  (the django-static-mathjax wheel)
@@ -112,11 +115,12 @@ def main(argv=None) -> int:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="chapter 6 on the quick femur model (a fast preview)")
+    p.add_argument("--book", default=str(BOOK), help=f"the book's source folder (default {BOOK})")
 
 
 def run(args) -> int:
     try:
-        build(quick=args.quick)
+        build(book=args.book, quick=args.quick)
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2

@@ -346,6 +346,9 @@ def _parser():
     st.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, tcp://HOST:PORT "
                                                       "(default: a local cluster)")
     st.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
+    from . import book
+
+    book.add_arguments(sub.add_parser("book", help="execute every chapter and build the web book into book/_build/html"))
     return p
 
 
@@ -407,6 +410,10 @@ def main(argv=None) -> int:
                 signal.signal(signal.SIGTERM, previous)
             if res["failed"]:
                 return 1
+        elif args.command == "book":
+            from . import book
+
+            return book.run(args)
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2
