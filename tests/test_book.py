@@ -1,0 +1,91 @@
+"""The web book's sources: table of contents, labels, cross-references, citations, widget figures.
+
+Fast checks on the Markdown (no build, no kernel): the build itself is `python -m femurbook book`
+and the built pages are read by tests/test_book_html.py.
+"""
+import re
+import sys
+
+import pytest
+
+from femurbook import book
+from femurbook.errors import FemurbookError
+
+LABEL = re.compile(r"^\((ch\d\d[\w-]*)\)=\s*$", re.M)
+REF = re.compile(r"\{(?:ref|numref)\}`(?:[^`<]*<)?([^`>]+)>?`")
+CITE = re.compile(r"\{cite(?::\w+)?\}`([^`]+)`")
+
+
+def _touch(folder, *names):
+    for n in names:
+        (folder / n).write_text("# x\n")
+
+
+def test_toc_reading_order_landing_page_appendices(tmp_path):
+    _touch(tmp_path, "02-b.md", "00-start.md", "01-a.md", "91-app2.md", "90-app1.md", "references.md",
+           "README.md", "notes.md", "1-odd.md")
+    toc = book.toc_text(tmp_path)
+    files = re.findall(r"(?:root|file): (\S+)", toc)
+    assert files == ["00-start", "01-a", "02-b", "90-app1", "91-app2", "references"]
+    assert toc.index("caption: Appendices") < toc.index("file: 90-app1")
+    assert "root: 00-start" in toc
+
+
+def test_toc_without_chapter_zero_starts_at_the_first_chapter(tmp_path):
+    _touch(tmp_path, "03-c.md", "01-a.md")
+    toc = book.toc_text(tmp_path)
+    assert "root: 01-a" in toc and "file: 03-c" in toc and "Appendices" not in toc
+    assert book.write_toc(tmp_path) and not book.write_toc(tmp_path)  # written once, then current
+
+
+def test_toc_of_an_empty_folder_is_an_error(tmp_path):
+    with pytest.raises(FemurbookError, match="no chapters"):
+        book.toc_text(tmp_path)
+
+
+def _sources():
+    return {p.name: p.read_text() for p in book.chapters()}
+
+
+def test_every_chapter_title_has_its_label():
+    for name, text in _sources().items():
+        front_matter_end = text.find("\n---\n", 1) + 5 if text.startswith("---") else 0
+        title = re.compile(r"^# .*$", re.M).search(text, front_matter_end)
+        assert title, f"{name} has no title line"
+        before = text[: title.start()].rstrip().splitlines()[-1]
+        assert before == f"(ch{name[:2]})=", f"{name}: the title must be preceded by the label (ch{name[:2]})="
+
+
+def test_cross_references_and_citations_resolve():
+    texts = _sources()
+    labels = {m for t in texts.values() for m in LABEL.findall(t)}
+    bib = (book.BOOK / "references.bib").read_text()
+    keys = set(re.findall(r"^@\w+\{([^,\s]+),", bib, re.M))
+    for name, text in texts.items():
+        for target in REF.findall(text):
+            if target.startswith("ch"):
+                assert target in labels, f"{name}: {{ref}} to unknown label {target!r}"
+        for group in CITE.findall(text):
+            for key in (k.strip() for k in group.split(",")):
+                assert key in keys, f"{name}: {{cite}} of {key!r}, which is not in book/references.bib"
+        assert not re.search(r"\bsee chapter \d", text, re.I), f"{name}: use a {{ref}} link, not 'see chapter N'"
+
+
+def test_widget_outputs_follow_the_widget_tree():
+    pytest.importorskip("docutils")
+    sys.path.insert(0, str(book.BOOK / "_ext"))
+    try:
+        import femurbook_book as ext
+    finally:
+        sys.path.pop(0)
+    state = {"state": {
+        "box": {"model_name": "VBoxModel", "state": {"children": ["IPY_MODEL_slider", "IPY_MODEL_out"]}},
+        "slider": {"model_name": "FloatSliderModel", "state": {}},
+        "out": {"model_name": "OutputModel", "state": {"outputs": [
+            {"output_type": "display_data", "data": {"image/png": "iVBORw0KGgo=", "text/plain": "<Figure>"}},
+            {"output_type": "stream", "name": "stdout", "text": ["2,000 ", "µε\n"]}]}},
+        "other": {"model_name": "OutputModel", "state": {"outputs": [
+            {"output_type": "display_data", "data": {"image/png": "AAAA"}}]}},
+    }}
+    assert ext.widget_outputs(state, "box") == [("png", "iVBORw0KGgo="), ("text", "2,000 µε\n")]
+    assert ext.widget_outputs(state, "missing") == []
