@@ -35,6 +35,7 @@ sphinx:
     femurbook_book: _ext
   config:
     nb_execution_raise_on_error: true   # a cell that raises fails the build
+    nb_execution_show_tb: true          # ... and its traceback is in the log
     nb_ipywidgets_js: {}                # no widget manager from the web: widgets become figures
     mathjax_path: mathjax/tex-chtml.js  # served from _static (copied by _ext/femurbook_book.py)
     bibtex_reference_style: femurbook   # author-year in round brackets (_ext/femurbook_book.py)
