@@ -9,7 +9,7 @@ exclude_patterns: [_build, _ext, "*.ipynb", "**.ipynb_checkpoints", README.md]
 
 execute:
   execute_notebooks: force   # every chapter runs once per build, in a fresh kernel
-  timeout: 1800              # s per cell: chapter 6's paper-scale run when no finished run is found
+  timeout: 900               # s per cell, as under pytest (pyproject.toml): chapter 6 doing its run fits
   allow_errors: false
   run_in_temp: false         # chapters run in book/, as under pytest
   stderr_output: show

@@ -128,6 +128,19 @@ def _requests(driver):
     return urls
 
 
+def _screenshots(driver, page, tile=10000):
+    """The whole page as PNGs of at most ``tile`` px height: NAME.png, NAME-2.png, ..."""
+    height = int(driver.execute_script("return document.documentElement.scrollHeight"))
+    stem = page.replace(".html", "")
+    for old in SHOTS.glob(f"{stem}*.png"):
+        old.unlink()
+    for k, top in enumerate(range(0, height, tile), start=1):
+        shot = driver.execute_cdp_cmd("Page.captureScreenshot", {
+            "format": "png", "captureBeyondViewport": True,
+            "clip": {"x": 0, "y": top, "width": 1280, "height": min(tile, height - top), "scale": 1}})
+        (SHOTS / (f"{stem}.png" if k == 1 else f"{stem}-{k}.png")).write_bytes(base64.b64decode(shot["data"]))
+
+
 WAIT_FOR_PAGE = """
 const done = arguments[arguments.length - 1];
 window.scrollTo(0, document.body.scrollHeight);  // wake any lazily loaded image
@@ -168,11 +181,7 @@ def test_page_in_chromium(site, page):
     assert driver.execute_async_script(WAIT_FOR_PAGE) == "ok"
     info = driver.execute_script(INSPECT)
 
-    height = min(int(driver.execute_script("return document.documentElement.scrollHeight")), 16000)
-    shot = driver.execute_cdp_cmd("Page.captureScreenshot", {
-        "format": "png", "captureBeyondViewport": True,
-        "clip": {"x": 0, "y": 0, "width": 1280, "height": height, "scale": 1}})
-    (SHOTS / page.replace(".html", ".png")).write_bytes(base64.b64decode(shot["data"]))
+    _screenshots(driver, page)
 
     # the browser asks any server for /favicon.ico; the book has no icon, so that 404 is not the book's
     errors = [e["message"] for e in driver.get_log("browser")
