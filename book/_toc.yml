@@ -1,16 +1,20 @@
 # The femurbook web book's table of contents, in reading order.
 # Written by `python -m femurbook book` from the files book/NN-*.md: do not edit by hand.
 format: jb-book
-root: 01-bars
+root: 00-introduction
 parts:
   - caption: Chapters
     chapters:
+      - file: 01-bars
       - file: 02-shells
       - file: 03-crane
       - file: 04-femur-model
       - file: 05-mechanostat
       - file: 06-femur-optimisation
       - file: 07-convergence
+  - caption: Appendices
+    chapters:
+      - file: 90-appendix-elements
   - caption: Back matter
     chapters:
       - file: references
