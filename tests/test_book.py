@@ -58,7 +58,10 @@ def test_every_chapter_title_has_its_label():
 
 def test_cross_references_and_citations_resolve():
     texts = _sources()
-    labels = {m for t in texts.values() for m in LABEL.findall(t)}
+    all_labels = [m for t in texts.values() for m in LABEL.findall(t)]
+    labels = set(all_labels)
+    twice = sorted(x for x in labels if all_labels.count(x) > 1)
+    assert not twice, f"labels defined more than once: {twice}"
     bib = (book.BOOK / "references.bib").read_text()
     keys = set(re.findall(r"^@\w+\{([^,\s]+),", bib, re.M))
     for name, text in texts.items():
