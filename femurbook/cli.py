@@ -108,10 +108,20 @@ def slice_limits(landmarks):
 
 
 def figures(out: Path, model, result: AdaptationResult) -> list[str]:
-    """Write the run's figures; returns their file names."""
+    """Write the run's figures (off-screen, Agg); returns their file names. The caller's
+    matplotlib backend is restored afterwards, so a notebook goes on showing its figures."""
     import matplotlib
+    import matplotlib.pyplot as plt
 
-    matplotlib.use("Agg", force=False)
+    previous = matplotlib.get_backend()
+    plt.switch_backend("Agg")
+    try:
+        return _figures(out, model, result)
+    finally:
+        plt.switch_backend(previous)
+
+
+def _figures(out: Path, model, result: AdaptationResult) -> list[str]:
     import matplotlib.pyplot as plt
 
     from . import plots

@@ -36,8 +36,9 @@ CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--disable-dev-shm-usage", "--window-size=1280,1000")
 #: MyST source that must never reach a reader: directives, roles, target labels.
-RAW_MYST = re.compile(r"```\{|:::\{|\{(?:code-cell|ref|numref|eq|doc|cite(?::[tp])?|bibliography|admonition|"
-                      r"dropdown|figure|note|warning|math)\}`?|^\((?:ch\d\d[\w-]*)\)=\s*$", re.M)
+#: (A role counts with its backtick: a code cell may well print an f-string's "{ref}".)
+RAW_MYST = re.compile(r"```\{|:::\{|\{(?:ref|numref|eq|doc|cite(?::\w+)?|math|term)\}`|"
+                      r"^\((?:ch\d\d[\w-]*)\)=\s*$", re.M)
 
 
 def _unavailable(reason):
