@@ -108,12 +108,15 @@ def slice_limits(landmarks):
 
 
 def figures(out: Path, model, result: AdaptationResult) -> list[str]:
-    """Write the run's figures (off-screen, Agg); returns their file names. The caller's
-    matplotlib backend is restored afterwards, so a notebook goes on showing its figures."""
+    """Write the run's figures (off-screen, Agg); returns their file names. A notebook's inline
+    backend (off-screen already) is left alone: switched away and back it would show no more
+    figures. Any other backend is restored afterwards."""
     import matplotlib
     import matplotlib.pyplot as plt
 
     previous = matplotlib.get_backend()
+    if "inline" in previous.lower():
+        return _figures(out, model, result)
     plt.switch_backend("Agg")
     try:
         return _figures(out, model, result)
