@@ -37,6 +37,7 @@ sphinx:
     nb_execution_raise_on_error: true   # a cell that raises fails the build
     nb_execution_show_tb: true          # ... and its traceback is in the log
     nb_ipywidgets_js: {}                # no widget manager from the web: widgets become figures
+    nb_render_markdown_format: myst     # Markdown a cell displays is MyST (tables, math), not bare CommonMark
     mathjax_path: mathjax/tex-chtml.js  # served from _static (copied by _ext/femurbook_book.py)
     bibtex_reference_style: femurbook   # author-year in round brackets (_ext/femurbook_book.py)
     bibtex_default_style: plain

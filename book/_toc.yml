@@ -12,9 +12,11 @@ parts:
       - file: 05-mechanostat
       - file: 06-femur-optimisation
       - file: 07-convergence
+      - file: 08-beyond-the-paper
   - caption: Appendices
     chapters:
       - file: 90-appendix-elements
+      - file: 91-appendix-solvers
   - caption: Back matter
     chapters:
       - file: references

@@ -163,6 +163,9 @@ return {
                 .map(e => (e.getAttribute('data-mjx-error') || e.textContent).slice(0, 80)),
   mathjax: !!(window.MathJax && MathJax.version),
   text: main.innerText,
+  prose: (() => { const c = main.cloneNode(true);
+                  c.querySelectorAll('pre, .highlight, mjx-container').forEach(e => e.remove());
+                  return c.textContent; })(),
   links: Array.from(document.querySelectorAll('a[href]')).map(a => a.href),
   searchBox: !!document.querySelector('form[action*="search"] input, input[name="q"]'),
   dropdowns: document.querySelectorAll('details.sd-dropdown, details.dropdown').length,
@@ -202,6 +205,9 @@ def test_page_in_chromium(site, page):
     assert not info["mathErrors"], f"MathJax errors on {page}: {info['mathErrors'][:3]}"
     raw = sorted(set(m.group(0) for m in RAW_MYST.finditer(info["text"])))
     assert not raw, f"raw MyST markup visible on {page}: {raw}"
+    # a Markdown table left as text: its rule row, "---" perhaps typeset as a dash
+    tables = re.findall(r"\|\s*:?(?:-{3,}|[\u2013\u2014]+):?\s*\|", info["prose"])
+    assert not tables, f"{page} shows a Markdown table as raw text"
     assert info["searchBox"], f"{page} has no search box"
     broken = _broken_links(info["links"], base)
     assert not broken, f"broken internal links on {page}: {broken}"
