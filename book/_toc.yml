@@ -13,6 +13,7 @@ parts:
       - file: 06-femur-optimisation
       - file: 07-convergence
       - file: 08-beyond-the-paper
+      - file: 09-many-femurs
   - caption: Appendices
     chapters:
       - file: 90-appendix-elements
