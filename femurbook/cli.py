@@ -156,10 +156,23 @@ def slice_limits(landmarks):
 
 
 def figures(out: Path, model, result: AdaptationResult) -> list[str]:
-    """Write the run's figures; returns their file names."""
+    """Write the run's figures (off-screen, Agg); returns their file names. A notebook's inline
+    backend (off-screen already) is left alone: switched away and back it would show no more
+    figures. Any other backend is restored afterwards."""
     import matplotlib
+    import matplotlib.pyplot as plt
 
-    matplotlib.use("Agg", force=False)
+    previous = matplotlib.get_backend()
+    if "inline" in previous.lower():
+        return _figures(out, model, result)
+    plt.switch_backend("Agg")
+    try:
+        return _figures(out, model, result)
+    finally:
+        plt.switch_backend(previous)
+
+
+def _figures(out: Path, model, result: AdaptationResult) -> list[str]:
     import matplotlib.pyplot as plt
 
     from . import plots
@@ -457,6 +470,9 @@ def _parser():
     st.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, tcp://HOST:PORT "
                                                       "(default: a local cluster)")
     st.add_argument("--workers", type=int, default=None, help="local workers (default: one per core)")
+    from . import book
+
+    book.add_arguments(sub.add_parser("book", help="execute every chapter and build the web book into book/_build/html"))
     return p
 
 
@@ -516,6 +532,10 @@ def main(argv=None) -> int:
                 signal.signal(signal.SIGTERM, previous)
             if res["failed"]:
                 return 1
+        elif args.command == "book":
+            from . import book
+
+            return book.run(args)
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
         return 2
