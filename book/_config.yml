@@ -8,7 +8,8 @@ only_build_toc_files: true
 exclude_patterns: [_build, _ext, "*.ipynb", "**.ipynb_checkpoints", README.md]
 
 execute:
-  execute_notebooks: force   # every chapter runs once per build, in a fresh kernel
+  execute_notebooks: cache   # every chapter runs once per build (the build command clears the cache first;
+                             # a retry after a stalled chapter reuses the chapters that finished)
   timeout: 900               # s per cell, as under pytest (pyproject.toml): chapter 6 doing its run fits
   allow_errors: false
   run_in_temp: false         # chapters run in book/, as under pytest

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -70,6 +71,10 @@ def write_toc(book=BOOK) -> bool:
     return True
 
 
+#: builds tried before a failure is final (see ``build``)
+ATTEMPTS = 2
+
+
 def build(book=BOOK, quick: bool = False, log=print) -> Path:
     """Execute every chapter and build the HTML book; returns the folder of ``index.html``.
 
@@ -97,9 +102,18 @@ def build(book=BOOK, quick: bool = False, log=print) -> Path:
            "--all", "-W", "--keep-going"]
     log("building the book (every chapter is executed) ...")
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, env=env)
-    if done.returncode != 0:
-        raise FemurbookError(f"the book build failed (exit status {done.returncode}); "
+    # a fresh execution of every chapter: forget outputs cached by an earlier build
+    shutil.rmtree(book / "_build" / ".jupyter_cache", ignore_errors=True)
+    for attempt in range(1, ATTEMPTS + 1):
+        done = subprocess.run(cmd, env=env)
+        if done.returncode == 0:
+            break
+        if attempt < ATTEMPTS:
+            # nbclient occasionally stalls on a widget cell (kernel and client both idle until the
+            # cell times out); the chapters that executed are cached, so only the failed ones run again
+            log(f"the book build failed (exit status {done.returncode}); executing the failed chapters once more")
+    else:
+        raise FemurbookError(f"the book build failed (exit status {done.returncode}) {ATTEMPTS} times; "
                              "the first error is in the log above")
     html = book / "_build" / "html"
     log(f"book built in {time.perf_counter() - t0:.0f} s: open {html / 'index.html'}")
