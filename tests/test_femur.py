@@ -142,12 +142,7 @@ def test_bars_agree_with_calculix(tmp_path, cache):
     m = femur.build_model(edge=15.0)
     ours = m.structure(shells=False).solve().displacement
     m.to_inp(tmp_path / "bars.inp", shells=False)
-    subprocess.run(["ccx", "-i", "bars"], cwd=tmp_path, check=True, capture_output=True, timeout=300)
-    u = np.zeros_like(ours)
-    for line in (tmp_path / "bars.dat").read_text().splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[0].isdigit() and int(parts[0]) <= len(ours):
-            u[int(parts[0]) - 1] = [float(p) for p in parts[1:]]
+    u = _ccx_displacements(tmp_path, "bars", len(ours))
     assert np.abs(u - ours).max() < 1e-5 * np.abs(ours).max()  # ccx prints 7 digits
 
 
@@ -213,10 +208,16 @@ def test_adapted_model_deck_keeps_removed_bars_removed(tmp_path, cache):
     assert sum(1 for line in nz[0].splitlines()[1:] if line.count(",") == 2 and line[0].isdigit()) == removed
     s = adapted.structure(shells=False)
     ours = s.solve().displacement
-    subprocess.run(["ccx", "-i", "adapted"], cwd=tmp_path, check=True, capture_output=True, timeout=300)
-    u = np.zeros_like(ours)
-    for line in (tmp_path / "adapted.dat").read_text().splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[0].isdigit() and int(parts[0]) <= len(ours):
-            u[int(parts[0]) - 1] = [float(p) for p in parts[1:]]
+    u = _ccx_displacements(tmp_path, "adapted", len(ours))
     assert np.abs(u - ours).max() < 1e-5 * np.abs(ours).max()  # ccx prints 7 digits
+
+
+def _ccx_displacements(folder, job, n_nodes):
+    """Run CalculiX on ``folder/job.inp``; the (n, 3) nodal displacements it prints (7 digits)."""
+    subprocess.run(["ccx", "-i", job], cwd=folder, check=True, capture_output=True, timeout=300)
+    u = np.zeros((n_nodes, 3))
+    for line in (folder / f"{job}.dat").read_text().splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[0].isdigit() and int(parts[0]) <= n_nodes:
+            u[int(parts[0]) - 1] = [float(p) for p in parts[1:]]
+    return u
