@@ -210,7 +210,7 @@ def _figures(out: Path, model, result: AdaptationResult) -> list[str]:
     names.append("fig6_tension_compression.png")
     plt.close(fig)
 
-    fig = plots.convergence_history(result.history)
+    fig = plots.convergence_history(result.history, params=result.params)
     atomic_write(out / "convergence.png", fig, dpi=110)
     names.append("convergence.png")
     plt.close(fig)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mechanostat import PAPER, Mechanostat
+from .mechanostat import PAPER, AdaptationParameters, Mechanostat
 
 
 def _plt():
@@ -119,7 +119,7 @@ def coronal_slice(nodes, bars, radius, shells=None, thickness=None, *, centre=(0
     bars = np.asarray(bars)
     r = np.asarray(radius, float)
     mid = 0.5 * (dist[bars[:, 0]] + dist[bars[:, 1]])
-    sel = (np.abs(mid) <= 0.5 * width) & (r > near_zero * 1.5)
+    sel = (np.abs(mid) <= 0.5 * width) & (r > near_zero)  # effective bars: sizes sit on their sections
     if strain is not None and show != "all":
         e = np.asarray(strain, float)
         sel &= (e > 0) if show == "tension" else (e < 0)
@@ -157,7 +157,7 @@ def coronal_slice(nodes, bars, radius, shells=None, thickness=None, *, centre=(0
 
 
 # ------------------------------------------------------------------ history
-def convergence_history(history: dict, paper=None, axes=None):
+def convergence_history(history: dict, paper=None, axes=None, params: AdaptationParameters = PAPER):
     """Four panels over the iterations: effective bars, volumes, fraction unchanged, strains."""
     plt = _plt()
     if axes is None:
@@ -184,8 +184,8 @@ def convergence_history(history: dict, paper=None, axes=None):
     if np.any(sh > 0):
         ax.plot(it[1:], sh, "s-", ms=3, label="shells changing section")
     ax.plot(it[1:], np.asarray(history["effective_change"])[1:], "^-", ms=3, label="effective bar count change")
-    ax.axhline(0.01, color="C0", ls=":", lw=1)
-    ax.axhline(0.001, color="C2", ls=":", lw=1)
+    ax.axhline(1 - params.unchanged_fraction, color="C0", ls=":", lw=1)  # the convergence thresholds
+    ax.axhline(params.effective_change, color="C2", ls=":", lw=1)
     ax.set_yscale("log")
     ax.set_ylabel("fraction")
     ax.set_xlabel("iteration")
@@ -197,7 +197,7 @@ def convergence_history(history: dict, paper=None, axes=None):
     ax.plot(it, np.asarray(history["bar_strain_p50"]) * ue, "-", label="bars median")
     if np.any(np.isfinite(np.asarray(history["shell_strain_p50"], float))):
         ax.plot(it, np.asarray(history["shell_strain_p50"]) * ue, "--", label="shells median")
-    ax.axhspan(1000, 1500, color="#2ca02c", alpha=0.15, label="lazy zone")
+    ax.axhspan(*(ue * e for e in params.mechanostat.lazy_zone), color="#2ca02c", alpha=0.15, label="lazy zone")
     ax.set_yscale("log")
     ax.set_ylabel("|strain| (µε)")
     ax.set_xlabel("iteration")
