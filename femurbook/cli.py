@@ -128,24 +128,14 @@ def build_femur(edge=None, quick: bool = False):
 
 def write_vtu(path, nodes, bars, shells, result: AdaptationResult) -> None:
     """The converged model for ParaView: bars (lines) and shells (triangles) with their sizes and strains."""
-    import meshio
+    from .femur import write_vtu as _write_vtu
 
     m, k = len(bars), len(shells)
-    cells, data = [], {"radius_mm": [], "thickness_mm": [], "strain": [], "effective": []}
-    if m:
-        cells.append(("line", np.asarray(bars)))
-        data["radius_mm"].append(result.bar_radius)
-        data["thickness_mm"].append(np.zeros(m))
-        data["strain"].append(result.bar_strain)
-        data["effective"].append(result.effective.astype(np.int8))
-    if k:
-        cells.append(("triangle", np.asarray(shells)))
-        data["radius_mm"].append(np.zeros(k))
-        data["thickness_mm"].append(result.shell_thickness)
-        data["strain"].append(result.shell_strain)
-        data["effective"].append(np.ones(k, np.int8))
-    mesh = meshio.Mesh(np.asarray(nodes, float), cells, cell_data=data)
-    atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+    _write_vtu(path, nodes, bars, shells,
+               {"radius_mm": result.bar_radius, "thickness_mm": np.zeros(m), "strain": result.bar_strain,
+                "effective": result.effective.astype(np.int8)},
+               {"radius_mm": np.zeros(k), "thickness_mm": result.shell_thickness, "strain": result.shell_strain,
+                "effective": np.ones(k, np.int8)})
 
 
 def slice_limits(landmarks):

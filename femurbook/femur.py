@@ -184,21 +184,18 @@ class FemurModel:
 
     # ---------------------------------------------------------------- exports
     def to_vtu(self, path, point_data=None, cell_data=None):
-        """Write bars (lines) and shells (triangles) to a ``.vtu`` file for ParaView."""
-        import meshio
-
-        cd = {"radius": [self.bar_radius, np.zeros(len(self.shells))],
-              "thickness": [np.zeros(len(self.bars)), self.shell_thickness]}
+        """Write bars (lines) and shells (triangles) to a ``.vtu`` file for ParaView: sizes,
+        fixed nodes, applied forces, and any ``cell_data`` {name: (bar values, shell values)}."""
+        bar_data = {"radius": self.bar_radius, "thickness": np.zeros(len(self.bars))}
+        shell_data = {"radius": np.zeros(len(self.shells)), "thickness": self.shell_thickness}
         for k, (vb, vs) in (cell_data or {}).items():
-            cd[k] = [np.asarray(vb, float), np.asarray(vs, float)]
+            bar_data[k], shell_data[k] = np.asarray(vb, float), np.asarray(vs, float)
         pd = {"fixed": np.isin(np.arange(len(self.nodes)), self.fixed).astype(np.int8)}
         f = np.zeros((len(self.nodes), 3))
         np.add.at(f, self.load_nodes, self.load_forces)
         pd["force"] = f
         pd.update(point_data or {})
-        meshio.write(str(path), meshio.Mesh(self.nodes, [("line", self.bars), ("triangle", self.shells)],
-                                            point_data=pd, cell_data=cd))
-        return path
+        return write_vtu(path, self.nodes, self.bars, self.shells, bar_data, shell_data, pd)
 
     def to_inp(self, path, params=None, shells: bool = True, shell_element: str = "S3"):
         """Write an Abaqus-format deck (CalculiX reads it): T3D2 bars grouped by radius
@@ -220,6 +217,25 @@ def content_hash(arrays: dict) -> str:
         h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
         h.update(a.tobytes())
     return h.hexdigest()
+
+
+def write_vtu(path, nodes, bars, shells, bar_data: dict, shell_data: dict, point_data=None):
+    """The one ``.vtu`` writer (ParaView): bars as lines, shells as triangles, with the same
+    cell-data names on both ({name: values per bar} and {name: values per shell}); written
+    atomically. An empty part is left out."""
+    import meshio
+
+    from .io import atomic_write
+
+    cells, data = [], {k: [] for k in bar_data}
+    for kind, conn, values in (("line", bars, bar_data), ("triangle", shells, shell_data)):
+        if len(conn):
+            cells.append((kind, np.asarray(conn)))
+            for k in data:
+                data[k].append(np.asarray(values[k]))
+    mesh = meshio.Mesh(np.asarray(nodes, float), cells, point_data=point_data or {}, cell_data=data)
+    atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
+    return path
 
 
 def write_inp(model, path, params=None, shells=True, shell_element="S3"):
