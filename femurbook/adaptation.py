@@ -359,6 +359,17 @@ def _solve_state(structure, cases, stimulus, cycles):
     return r, extra
 
 
+def _next_state(states_b, states_s, last_strain, params: AdaptationParameters) -> None:
+    """Append the next iteration's sections: the mechanostat rule applied to the last state's
+    sizes and strains (the one update step, for a fresh iteration and a resumed run alike)."""
+    bars, shells = states_b[-1], states_s[-1]
+    states_b.append(params.bar_radius.section_index(
+        update_bar_radius(params.bar_radius.size_of(bars), last_strain[0], params)) if bars.size else bars.copy())
+    states_s.append(params.shell_thickness.section_index(
+        update_shell_thickness(params.shell_thickness.size_of(shells), last_strain[1], params))
+        if shells.size else shells.copy())
+
+
 def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shell_thickness=None, *,
           checkpoint=None, resume: bool = False, progress: bool = True, desc: str = "adapting",
           cases=None, stimulus: str = "max", cycles=None, on_checkpoint=None) -> AdaptationResult:
@@ -414,12 +425,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
         elapsed = rows[-1]["wall_time_s"] if rows else 0.0
         # a finished-but-unconverged run continues if max_iterations has been raised
         if len(rows) == len(states_b) and not converged and rows[-1]["iteration"] < params.max_iterations:
-            states_b.append(params.bar_radius.section_index(
-                update_bar_radius(params.bar_radius.size_of(states_b[-1]), last_strain[0], params))
-                if m else np.zeros(0, np.int16))
-            states_s.append(params.shell_thickness.section_index(
-                update_shell_thickness(params.shell_thickness.size_of(states_s[-1]), last_strain[1], params))
-                if k else np.zeros(0, np.int16))
+            _next_state(states_b, states_s, last_strain, params)
 
     from tqdm.auto import tqdm
 
@@ -451,10 +457,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
                            np.asarray(r.shell_strain, float).copy() if k else np.zeros(0))
             converged = bool(row["converged"])
             if not converged and i < params.max_iterations:
-                states_b.append(params.bar_radius.section_index(update_bar_radius(radius, last_strain[0], params))
-                                if m else np.zeros(0, np.int16))
-                states_s.append(params.shell_thickness.section_index(
-                    update_shell_thickness(thick, last_strain[1], params)) if k else np.zeros(0, np.int16))
+                _next_state(states_b, states_s, last_strain, params)
             row["update_time_s"] = time.perf_counter() - t - t_solve
             if i > 0:
                 bar.update(1)
