@@ -449,7 +449,7 @@ def _parser():
     r.add_argument("--stimulus", choices=("max", "daily"), default="max",
                    help="combine the cases' strains: largest |strain| (default) or daily-stimulus mean")
     r.add_argument("--cycles", default=None, metavar="LIST",
-                   help="cycles per day for --stimulus daily, e.g. walking=6144,stairs=50")
+                   help="cycles per day for --stimulus daily, e.g. walking=6000,stairs=50")
     r.add_argument("--body-weight", type=float, default=None, metavar="N",
                    help="body weight in N for the activities given in %%BW (default: the paper's patient)")
     r.add_argument("--trabeculae", choices=("bars", "beams"), default="bars",
@@ -467,7 +467,7 @@ def _parser():
 
 
 def _parse_cycles(text):
-    """{'walking': 6144.0, ...} from 'walking=6144,stairs=50'."""
+    """{'walking': 6144.0, ...} from 'walking=6000,stairs=50'."""
     out = {}
     for item in (text or "").split(","):
         if not item.strip():
