@@ -467,7 +467,7 @@ def _parser():
 
 
 def _parse_cycles(text):
-    """{'walking': 6144.0, ...} from 'walking=6000,stairs=50'."""
+    """{'walking': 6000.0, ...} from 'walking=6000,stairs=50'."""
     out = {}
     for item in (text or "").split(","):
         if not item.strip():
