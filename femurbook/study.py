@@ -522,17 +522,16 @@ def model_for(cfg: dict):
 
 
 def _write_json(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=_jsonable))
-    os.replace(tmp, path)
+    """``obj`` as JSON at ``path``, atomically (the run's own writer)."""
+    from .io import atomic_write
+
+    atomic_write(path, json.dumps(obj, indent=2, default=_jsonable))
 
 
 def _jsonable(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serialisable: {type(o)}")
+    from .cli import _json_default
+
+    return _json_default(o)
 
 
 def run_state(folder) -> dict:
