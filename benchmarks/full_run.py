@@ -6,7 +6,7 @@ parameters, figures and files written) and reads what the run itself records: ``
 and ``summary.json`` (build, output, wall).  Prints, as ratios measured in that one run so that
 they hold on any machine:
 
-* wall / Σ numeric factorisations                                    (target ≤ 1.2)
+* wall / Σ numeric factorisations (history's numeric_factor_time_s)    (target ≤ 1.2)
 * per iteration (median over iterations 2…N, 1-based), assembly + substitution + recovery +
   update + checkpoint, as a fraction of that iteration's factorisation (target ≤ 15 %)
 * first iteration / median later iteration                           (target ≤ 2.5)
@@ -168,7 +168,9 @@ def main(argv=None) -> int:
     split = summary["time_split_s"]
     wall = float(summary["wall_time_s"])
     n_it = len(h["iteration"])
-    fac = h["factor_time_s"]
+    # the numeric factorisations (history's numeric_factor_time_s; before that column existed,
+    # factor_time_s, which also holds the first iteration's symbolic analysis)
+    fac = h["numeric_factor_time_s"] if "numeric_factor_time_s" in h else h["factor_time_s"]
     per_it = np.diff(np.concatenate([[0.0], h["wall_time_s"]]))  # wall of each iteration
     later = slice(1, None)  # iterations 2…N (1-based)
     print(f"\n{n_it} iterations, converged: {summary.get('converged')}; {summary.get('nodes')} nodes, "
@@ -178,11 +180,15 @@ def main(argv=None) -> int:
     print("\n-- the run's own split (summary.json time_split_s, history.csv) --")
     print(f"{'part':<14}{'whole run s':>12}{'share':>8}{'iter 1 s':>10}{'median 2..N s':>15}{'% of factor':>13}")
     med_fac = float(np.median(fac[later])) if n_it > 1 else float(fac[0])
-    for k in ("factor",) + REST:
+    for k in ("numeric_factor" if "numeric_factor_time_s" in h else "factor",) + REST:
         col = h[f"{k}_time_s"]
         med = float(np.nanmedian(col[later])) if n_it > 1 else float(col[0])
         print(f"{k:<14}{np.nansum(col):12.2f}{100 * np.nansum(col) / wall:7.1f}%{col[0]:10.3f}{med:15.3f}"
               f"{100 * med / med_fac:12.1f}%")
+    if "analysis_time_s" in h:
+        print(f"  first iteration: pattern {h['pattern_time_s'][0]:.3f} s (in its assembly), symbolic analysis "
+              f"{h['analysis_time_s'][0]:.3f} s and the rest of factor_time_s "
+              f"{h['factor_time_s'][0] - h['analysis_time_s'][0] - fac[0]:.3f} s (beside its numeric factorisation)")
     for k in ("build", "output", "render_3d"):  # render_3d: the 3D picture and animation, drawn after results.md
         if k in split:
             print(f"{k:<14}{split[k]:12.2f}{100 * split[k] / wall:7.1f}%")
@@ -224,16 +230,7 @@ def main(argv=None) -> int:
     print(f"dense peak, this process: MKL dgemm n={a.dgemm_n} {dg:.1f} GFlop/s, numpy @ {dnp:.1f} GFlop/s "
           f"({mkl_direct.threads()} threads)")
     print(f"factorisation at {100 * rate / dg:.0f} % of the dgemm peak (target ≥ {100 * TARGETS['peak_fraction']:.0f} %); "
-          "the run's factor_time_s also holds the package's pivot check and value copy, so this is a lower bound")
-    missing = [c for c in ("pattern_time_s", "analysis_time_s", "numeric_factor_time_s", "solve_passes",
-                           "checkpoint_bytes") if c not in h]
-    if missing:
-        print("not recorded by the run (history.csv columns the package should add): " + ", ".join(missing) +
-              "; today the pattern build is inside iteration 1's assembly_time_s, the analysis inside its "
-              "factor_time_s, and factor_time_s holds more than phase 22 (value gather, pivot check)")
-    if "factor_gflop" not in summary:
-        print("not in summary.json: factor_nnz, factor_gflop (PARDISO iparm[17], iparm[18]: the engine's stats); the output split "
-              "(files, figures, 3-D render) and the femur_summary time (in 'unaccounted' above)")
+          "the time also holds the package's value gather and pivot read, so this is a lower bound")
     print(mkl_direct.machine_note())
     return 0
 

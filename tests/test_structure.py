@@ -5,6 +5,7 @@ import pytest
 from femurbook import FemurbookError
 from femurbook import MechanismError
 from femurbook import Structure
+from femurbook.fe import assembly
 from femurbook.method.network import knn_bars
 
 
@@ -246,8 +247,9 @@ def test_reactions_from_the_elements_at_supports(bending):
 
 def _assert_pattern_by_entries(asm):
     keep, indices, indptr, slot = _pattern_by_entries(asm)
+    got = dict(zip(("keep", "slot"), assembly.element_slots(asm)), indices=asm.indices, indptr=asm.indptr)
     for name, want in (("keep", keep), ("indices", indices), ("indptr", indptr), ("slot", slot)):
-        np.testing.assert_array_equal(getattr(asm, name), want, err_msg=name)
+        np.testing.assert_array_equal(got[name], want, err_msg=name)
 
 
 def _pattern_by_entries(asm):

@@ -29,7 +29,8 @@ class Assembly:
     free_index : (total,) row of K (free DOFs only) of each DOF, -1 where fixed; nfree
     rotational : (n,) nodes that carry rotations
     sets : the element sets, in assembly order; edofs : their (ne, nd) DOF numbers
-    keep, slot : which element-matrix entries land in K (free row and column) and in which slot
+    keep, slot : which element-matrix entries land in K (free row and column) and in which slot;
+        None once the scatter maps hold them (:func:`element_slots` rebuilds them)
     supported : per set, the elements with a supported DOF (the only ones a reaction needs)
     diagonal : (nfree,) position of each diagonal entry in K.data
     indices, indptr : K's CSR pattern
@@ -105,8 +106,7 @@ def build(n: int, dim: int, sets: list[ElementSet], fixed_dofs: np.ndarray, expl
         rotation_stiff[rot[rot >= 0]] = True
 
     # every element-matrix entry whose row and column are free, and its CSR slot
-    free = ~fixed
-    keep = np.concatenate([(free[e][:, :, None] & free[e][:, None, :]).ravel() for e in edofs])
+    keep = _keep(fixed, edofs)
     indices, indptr, slot = _pattern(n, dof, free_index, nfree, sets, edofs, keep)
     asm = Assembly(dof=dof, total=total, fixed=fixed, free_index=free_index, nfree=nfree, rotational=rotational,
                    sets=sets, edofs=edofs, keep=keep, slot=slot, indices=indices, indptr=indptr, scatter=None,
@@ -115,7 +115,26 @@ def build(n: int, dim: int, sets: list[ElementSet], fixed_dofs: np.ndarray, expl
                    diagonal=diagonal_slots(indptr, indices))
     if all(s.linear for s in sets):
         asm.scatter = _scatter_maps(asm, len(indices))
+        asm.keep = asm.slot = None  # in the maps now: K is assembled by them alone
+        for s, which in zip(sets, asm.supported):
+            s.keep_only(which)
+    for a in (asm.indices, asm.indptr):
+        a.flags.writeable = False  # K's pattern, shared by every K and the solver's analysis
     return asm
+
+
+def element_slots(asm: Assembly) -> tuple[np.ndarray, np.ndarray]:
+    """(keep, slot) of :class:`Assembly`: which element-matrix entries land in K and in which
+    slot of K.data, in element order (built again when the assembly let them go)."""
+    if asm.slot is not None:
+        return asm.keep, asm.slot
+    keep = _keep(asm.fixed, asm.edofs)
+    return keep, _pattern(len(asm.dof), asm.dof, asm.free_index, asm.nfree, asm.sets, asm.edofs, keep)[2]
+
+
+def _keep(fixed: np.ndarray, edofs: list) -> np.ndarray:
+    free = ~fixed
+    return np.concatenate([(free[e][:, :, None] & free[e][:, None, :]).ravel() for e in edofs])
 
 
 def _pattern(n: int, dof: np.ndarray, free_index: np.ndarray, nfree: int, sets: list, edofs: list,
@@ -136,27 +155,32 @@ def _pattern(n: int, dof: np.ndarray, free_index: np.ndarray, nfree: int, sets: 
     upair, inv = np.unique(np.concatenate(pair_keys), return_inverse=True)
     width = np.zeros(len(upair), dtype=np.int64)
     np.maximum.at(width, inv, np.concatenate(pair_width))
+    total = int(np.sum(width * width))  # entries of the full layout
+    # int32 wherever the counts allow: half the memory traffic of the ~10⁷-entry arrays below
+    itype = np.int32 if max(nfree, total, len(free_index)) < 2**31 else np.int64
     a, b = upair // n, upair % n
-    first = np.cumsum(width) - width  # segment number of (pair p, component 0); segment = one row's run
-    seg_pair = np.repeat(np.arange(len(upair)), width)
-    seg_comp = np.arange(len(seg_pair)) - first[seg_pair]
+    first = (np.cumsum(width) - width).astype(itype)  # segment number of (pair p, component 0)
+    seg_pair = np.repeat(np.arange(len(upair), dtype=itype), width)
+    seg_comp = np.arange(len(seg_pair), dtype=itype) - first[seg_pair]
     order = np.argsort(a[seg_pair] * 6 + seg_comp, kind="stable")  # by (a, i), pairs kept in b order
-    seg_len = width[seg_pair]
-    seg_start = np.empty(len(seg_pair), dtype=np.int64)  # where each segment begins in the full layout
-    seg_start[order] = np.cumsum(seg_len[order]) - seg_len[order]
+    run = width[seg_pair][order].astype(itype)  # segment lengths in CSR order
+    starts = np.cumsum(run, dtype=itype) - run  # where each segment begins in the full layout
+    seg_start = np.empty(len(seg_pair), dtype=itype)
+    seg_start[order] = starts
     # the full layout (fixed DOFs included) in CSR order, then the free rows and columns kept
-    run = seg_len[order]
-    ent_comp = np.arange(int(run.sum())) - np.repeat(seg_start[order], run)
+    ent_comp = np.arange(total, dtype=itype) - np.repeat(starts, run)
     # a node's DOFs are numbered consecutively: DOF (b, j) is dof[b, 0] + j
-    row = np.repeat(free_index[dof[a[seg_pair], seg_comp]][order], run)
-    col = free_index[np.repeat(dof[b[seg_pair[order]], 0], run) + ent_comp]
+    fi = free_index.astype(itype)
+    row = np.repeat(fi[dof[a[seg_pair], seg_comp]][order], run)
+    col = fi[np.repeat(dof[:, 0].astype(itype)[b[seg_pair[order]]], run) + ent_comp]
+    del ent_comp
     kept = (row >= 0) & (col >= 0)
-    itype = np.int32 if nfree < 2**31 and len(kept) < 2**31 else np.int64
     compress = np.cumsum(kept, dtype=itype) - 1  # full layout position -> CSR slot
-    indices = col[kept].astype(itype)
+    indices = col[kept]
     indptr = np.concatenate([[0], np.cumsum(np.bincount(row[kept], minlength=nfree))]).astype(itype)
+    del row, col, kept
     # every element entry (e, node α, comp i, node β, comp j) in the full layout
-    seg_start = seg_start.astype(itype)
+    inv = inv.astype(itype)
     slots, offset, kept_at = [], 0, 0
     for s, e in zip(sets, edofs):
         ne, nn = s.conn.shape
@@ -167,7 +191,7 @@ def _pattern(n: int, dof: np.ndarray, free_index: np.ndarray, nfree: int, sets: 
         pos = seg_start[first[p] + comp[None, None, :, None, None]] + comp
         slots.append(compress[pos.ravel()[keep[kept_at:kept_at + pos.size]]])
         kept_at += pos.size
-    return indices, indptr, np.concatenate(slots).astype(np.int64)
+    return indices, indptr, np.concatenate(slots)
 
 
 def _scatter_maps(asm: Assembly, nnz: int) -> list:
@@ -198,6 +222,8 @@ def _scatter_maps(asm: Assembly, nnz: int) -> list:
 def stiffness(asm: Assembly, sizes: list) -> sp.csr_matrix:
     """K of the free DOFs (N/mm, N·mm/rad) at ``sizes`` (one array per set, in ``asm.sets`` order)."""
     if asm.scatter is None:  # element by element
+        if asm.slot is None:
+            asm.keep, asm.slot = element_slots(asm)
         values = np.concatenate([s.matrices(size).ravel() for s, size in zip(asm.sets, sizes)])[asm.keep]
         data = np.bincount(asm.slot, weights=values, minlength=len(asm.indices))
     else:

@@ -44,8 +44,11 @@ def bar_unit_matrices(length: np.ndarray, direction: np.ndarray) -> np.ndarray:
     Multiply by E·A (N) to get each bar's global stiffness matrix.
     """
     nn = direction[:, :, None] * direction[:, None, :] / length[:, None, None]
-    top = np.concatenate([nn, -nn], axis=2)
-    return np.concatenate([top, -top], axis=1)
+    d = direction.shape[1]
+    out = np.empty((len(nn), 2 * d, 2 * d))
+    out[:, :d, :d] = out[:, d:, d:] = nn
+    out[:, :d, d:] = out[:, d:, :d] = -nn
+    return out
 
 
 def bar_strains(length: np.ndarray, direction: np.ndarray, u_a: np.ndarray, u_b: np.ndarray) -> np.ndarray:

@@ -49,6 +49,11 @@ class ElementSet:
         """Element matrices per unit of each size term (linear kinds only)."""
         raise NotImplementedError
 
+    def keep_only(self, which) -> None:
+        """Called once K's scatter maps hold the unit terms: a set may then let go of what it
+        keeps for other elements than ``which`` (those touching a support, which the reactions
+        need); anything it is asked for later it rebuilds, bit for bit."""
+
     def coefficients(self, size) -> list[np.ndarray]:
         """The (ne,) multipliers of :meth:`unit_terms` at these sizes."""
         raise NotImplementedError
@@ -83,21 +88,27 @@ class BarSet(ElementSet):
     def __init__(self, nodes, conn, E):
         self.conn, self.E = conn, E
         self.length, self.direction = _bars.bar_geometry(nodes, conn)
-        self.unit = _bars.bar_unit_matrices(self.length, self.direction)
+
+    def _unit(self, which=None):
+        """Unit matrices (ne, 2d, 2d), built when needed and not kept (element by element, so
+        those of ``which`` equal the full set's rows bit for bit)."""
+        if which is None:
+            return _bars.bar_unit_matrices(self.length, self.direction)
+        return _bars.bar_unit_matrices(self.length[which], self.direction[which])
 
     def edof(self, dof, dim):
         return dof[self.conn][:, :, :dim].reshape(len(self.conn), 2 * dim)
 
     def unit_terms(self):
-        return [self.unit]
+        return [self._unit()]
 
     def coefficients(self, area):
         return [self.E * area]
 
     def matrices(self, area, which=None):
         if which is None:
-            return (self.E * area)[:, None, None] * self.unit
-        return (self.E * area)[which][:, None, None] * self.unit[which]
+            return (self.E * area)[:, None, None] * self._unit()
+        return (self.E * area)[which][:, None, None] * self._unit(which)
 
     def recover(self, area, u_e):
         d = u_e.shape[1] // 2
@@ -123,6 +134,21 @@ class ShellSet(ElementSet):
         self.km, self.kb = self._element_matrices(thickness)
         self.kb_thickness = np.array(thickness, copy=True)
         self._recovery = None
+        self._kept = None  # after keep_only: the elements whose km, kb are still held
+
+    def keep_only(self, which):
+        if self.linear:
+            self.km, self.kb = self._units(which)
+            self._kept = np.asarray(which)
+
+    def _units(self, which=None):
+        """(km, kb) of every element, or of ``which``: held, or rebuilt when ``keep_only`` let them go."""
+        if self._kept is None:
+            return (self.km, self.kb) if which is None else (self.km[which], self.kb[which])
+        if which is not None and np.array_equal(which, self._kept):
+            return self.km, self.kb
+        km, kb = self._element_matrices(None)  # the same computation as when the set was built
+        return (km, kb) if which is None else (km[which], kb[which])
 
     def _element_matrices(self, thickness):
         if self.linear:
@@ -131,18 +157,16 @@ class ShellSet(ElementSet):
                                         thickness=thickness)
 
     def unit_terms(self):
-        return [self.km, self.kb]
+        return list(self._units())
 
     def coefficients(self, t):
         return [t, t**3]
 
     def matrices(self, thickness, which=None):
         if self.linear:
-            if which is None:
-                t = thickness[:, None, None]
-                return t * self.km + t**3 * self.kb
-            t = thickness[which][:, None, None]
-            return t * self.km[which] + t**3 * self.kb[which]
+            km, kb = self._units(which)
+            t = (thickness if which is None else thickness[which])[:, None, None]
+            return t * km + t**3 * kb
         t = thickness[:, None, None]
         if not np.array_equal(self.kb_thickness, thickness):  # shear-flexible bending: at this thickness
             _, self.kb = self._element_matrices(thickness)

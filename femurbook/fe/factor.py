@@ -125,17 +125,32 @@ class SparsityPattern:
 
     def __init__(self, K: sp.csr_matrix):
         self.n = K.shape[0]
-        self.indptr = K.indptr.copy()
-        self.indices = K.indices.copy()
+        # a read-only pattern (an assembly's, shared by all its K) is referenced, any other copied
+        self.indptr = K.indptr if not K.indptr.flags.writeable else K.indptr.copy()
+        self.indices = K.indices if not K.indices.flags.writeable else K.indices.copy()
         row = np.repeat(np.arange(self.n), np.diff(K.indptr))
         # row j of a symmetric CSR matrix, columns ≥ j, is column j of its lower triangle
-        self.lower = K.indices >= row
-        counts = np.bincount(row[self.lower], minlength=self.n)
+        lower = K.indices >= row
+        counts = np.bincount(row[lower], minlength=self.n)
+        del row
+        #: positions in K.data of the lower triangle's entries, in CSC order
+        self.lower_index = np.flatnonzero(lower).astype(np.int32 if len(lower) < 2**31 else np.int64)
         self.l_indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self.l_indices = K.indices[self.lower].astype(np.int64)
         self.diagonal_slots = diagonal_slots(self.indptr, self.indices)
 
+    @property
+    def l_indices(self) -> np.ndarray:
+        """Row numbers (int64) of the lower triangle's entries, column by column (built when asked:
+        a backend copies them into its own structure once)."""
+        return self.indices[self.lower_index].astype(np.int64)
+
+    def lower_values(self, K: sp.csr_matrix, out: np.ndarray | None = None) -> np.ndarray:
+        """K's lower-triangle values in CSC order (into ``out`` when given: no temporary copy)."""
+        return np.take(K.data, self.lower_index, out=out)
+
     def matches(self, K: sp.csr_matrix) -> bool:
+        if K.indptr is self.indptr and K.indices is self.indices:
+            return True  # the very arrays analysed, read-only
         return (
             K.shape[0] == self.n
             and K.indptr.shape == self.indptr.shape
@@ -168,9 +183,13 @@ class Engine:
         t = time.perf_counter()
         self.factorisations += 1  # before: a failed factorisation leaves no usable factor
         self.K = None
-        self._numeric(K.data[self.pattern.lower], diagonal(K, self.pattern.diagonal_slots))
+        self._numeric(self._lower_values(K), diagonal(K, self.pattern.diagonal_slots))
         self.K = K
         self.factor_time = time.perf_counter() - t
+
+    def _lower_values(self, K: sp.csr_matrix) -> np.ndarray:
+        """What ``_numeric`` gets as ``low``; a backend holding its own value array fills that."""
+        return self.pattern.lower_values(K)
 
     def _numeric(self, low, diag) -> None:  # pragma: no cover - abstract
         raise NotImplementedError

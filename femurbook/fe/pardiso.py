@@ -92,11 +92,11 @@ class PardisoEngine(Engine):
         super().__init__(pattern)
         self.lib = _mkl()
         n = pattern.n
-        if len(pattern.l_indices) >= 2**31:
+        if len(pattern.lower_index) >= 2**31:
             raise RuntimeError("pardiso: more than 2³¹ non-zeros")  # pragma: no cover
         # the lower triangle by columns (CSC) is the upper triangle by rows (CSR): what PARDISO reads
         self.ia = pattern.l_indptr.astype(np.int32)
-        self.ja = pattern.l_indices.astype(np.int32)
+        self.ja = pattern.indices[pattern.lower_index].astype(np.int32)
         self.a = np.zeros(len(self.ja))
         self.pt = np.zeros(64, dtype=np.int64)  # PARDISO's opaque handle
         iparm = np.zeros(64, dtype=np.int32)
@@ -135,8 +135,12 @@ class PardisoEngine(Engine):
                 raise SingularMatrixError(f"the stiffness matrix is not positive definite ({why})")
             raise RuntimeError(why)
 
+    def _lower_values(self, K):
+        return self.pattern.lower_values(K, out=self.a)  # straight into the array PARDISO reads
+
     def _numeric(self, low, diag):
-        self.a[:] = low
+        if low is not self.a:
+            self.a[:] = low
         self._call(22)
         df = np.zeros(self.n)  # pivots of the factor, in elimination order …
         da = np.zeros(self.n)  # … and the diagonal of the (scaled) matrix they came from

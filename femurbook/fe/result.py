@@ -30,9 +30,11 @@ class Result:
     residual_bound : what the solve promises for it: max(REFINE_TOL, round-off floor / ‖f‖)
         (``femurbook.fe.solve.residual_floor``); ``residual <= residual_bound`` on every machine
     timings : wall seconds of the solve's steps: "assembly" (values into the fixed pattern,
-        loads), "factor" (numeric factorisation; the first solve also builds the pattern and the
-        symbolic analysis), "substitution" (triangular solves and refinement), "recovery"
-        (reactions and strains)
+        loads; the first solve also builds the pattern), "factor" (numeric factorisation; the
+        first solve also the symbolic analysis), "substitution" (triangular solves and
+        refinement), "recovery" (reactions and strains); and inside those "pattern" (the DOF map
+        and K's pattern, 0 once built), "analysis" (the symbolic analysis, 0 once done) and
+        "numeric_factor" (the numeric factorisation alone, with its value gather and pivot read)
     beam_strain : (mb,) largest surface strain of each beam over both ends, |ε_axial| + r·|κ|,
         signed as its axial strain (the beams' stimulus, :func:`femurbook.fe.beams.surface_strains`)
     beam_axial_strain : (mb,) axial strain of each beam, extension positive

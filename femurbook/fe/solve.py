@@ -36,6 +36,7 @@ is measured in ``benchmarks/`` (results in ``benchmarks/results/``, summarised i
 from __future__ import annotations
 
 import os
+import time
 import warnings
 
 import numpy as np
@@ -103,7 +104,8 @@ class Factor:
         self.engine = engine
         self.name = engine.name
         self.pivot_ratio = engine.pivot_ratio
-        self.factor_time = engine.factor_time
+        self.factor_time = engine.factor_time  # s, the numeric factorisation
+        self.analysis_time = 0.0  # s, the symbolic analysis done for this factor (0 when reused)
         self._number = engine.factorisations
 
     def solve(self, b: np.ndarray) -> np.ndarray:
@@ -148,6 +150,7 @@ class Solver:
         self.engine: Engine | None = None
         self.symbolic_analyses = 0
         self.failed: dict[str, str] = {}  # backends that failed here, with why: not tried again
+        self._analysis_time = 0.0
 
     def __repr__(self) -> str:
         return f"Solver({self.backend!r})"
@@ -178,7 +181,9 @@ class Solver:
         if eng is not None and eng.name == name and eng.pattern.matches(K):
             return eng
         self.clear()  # free the old analysis and factor before building the new ones
+        t = time.perf_counter()
         self.engine = _ENGINES[name](SparsityPattern(K))
+        self._analysis_time += time.perf_counter() - t
         self.symbolic_analyses += 1
         return self.engine
 
@@ -186,12 +191,13 @@ class Solver:
         """Factor the symmetric positive definite K (free DOFs only): the fallback policy above."""
         K = canonical_csr(K)
         chain = self._chain()
+        self._analysis_time = 0.0
         for i, name in enumerate(chain):
             try:
                 eng = self._engine_for(name, K)
                 eng.factor(K)
                 _check_pivots(eng)
-                return Factor(eng)
+                return self._factor(eng)
             except SingularMatrixError:
                 if name == "superlu":
                     raise
@@ -209,7 +215,12 @@ class Solver:
         eng = _backends.SuperLUEngine(None)
         eng.factor(K)
         _check_pivots(eng)
-        return Factor(eng)
+        return self._factor(eng)
+
+    def _factor(self, eng: Engine) -> Factor:
+        f = Factor(eng)
+        f.analysis_time = self._analysis_time
+        return f
 
 
 def _check_pivots(eng: Engine) -> None:

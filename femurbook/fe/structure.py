@@ -303,7 +303,9 @@ class Structure:
     def _solve_loads(self, loads: np.ndarray) -> list[Result]:
         """The solve behind ``solve`` and ``solve_cases``: loads (c, n, 6)."""
         t_start = time.perf_counter()
+        new_pattern = self._assembly is None
         asm = self._assembly_data()
+        t_pattern = time.perf_counter() - t_start if new_pattern else 0.0
         sizes = self._sizes(asm)
         K = _assembly.stiffness(asm, sizes)
         nf = asm.nfree
@@ -359,7 +361,8 @@ class Structure:
             results.append(recover(asm, sizes, self.dim, f, u_free, residual, residual_bound))
             t_rec += time.perf_counter() - t_solved
         timings = dict(assembly=t_assembled - t_start, factor=t_factored - t_assembled, substitution=t_sub,
-                       recovery=t_rec)
+                       recovery=t_rec, pattern=t_pattern, analysis=factor.analysis_time,
+                       numeric_factor=factor.factor_time)
         for r in results:
             r.timings = dict(timings)
         return results

@@ -21,14 +21,19 @@ HISTORY_COLUMNS = (
     "shell_strain_p05", "shell_strain_p50", "shell_strain_p95", "shell_strain_max",
     "bars_in_lazy_zone", "compliance_Nmm", "max_displacement_mm", "residual", "residual_bound", "solve_time_s", "wall_time_s",
     "assembly_time_s", "factor_time_s", "substitution_time_s", "recovery_time_s", "update_time_s",
-    "checkpoint_time_s",
+    "checkpoint_time_s", "pattern_time_s", "analysis_time_s", "numeric_factor_time_s",
 )
 #: wall-clock columns (s): they differ from run to run, everything else is deterministic.
 #: ``solve_time_s`` is the whole ``Structure.solve`` (assembly + factor + substitution +
 #: recovery); ``update_time_s`` the mechanostat rule, the convergence test and this record;
-#: ``checkpoint_time_s`` writing the checkpoint; ``wall_time_s`` is cumulative.
+#: ``checkpoint_time_s`` writing the checkpoint; ``wall_time_s`` is cumulative. Inside
+#: those: ``pattern_time_s`` the DOF map and K's pattern (part of ``assembly_time_s``, first
+#: iteration only), ``analysis_time_s`` the solver's symbolic analysis (part of
+#: ``factor_time_s``, first iteration only) and ``numeric_factor_time_s`` the numeric
+#: factorisation with its value gather and pivot read (the rest of ``factor_time_s``).
 TIMING_COLUMNS = ("solve_time_s", "wall_time_s", "assembly_time_s", "factor_time_s", "substitution_time_s",
-                  "recovery_time_s", "update_time_s", "checkpoint_time_s")
+                  "recovery_time_s", "update_time_s", "checkpoint_time_s", "pattern_time_s", "analysis_time_s",
+                  "numeric_factor_time_s")
 
 
 
@@ -245,7 +250,7 @@ def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas
     row["residual_bound"] = float(r.residual_bound)
     row["solve_time_s"] = t_solve
     row["wall_time_s"] = t_wall
-    for key in ("assembly", "factor", "substitution", "recovery"):
+    for key in ("assembly", "factor", "substitution", "recovery", "pattern", "analysis", "numeric_factor"):
         row[f"{key}_time_s"] = float(r.timings.get(key, np.nan))
     return row  # update_time_s and checkpoint_time_s are added by adapt once they are known
 

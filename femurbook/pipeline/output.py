@@ -135,7 +135,7 @@ def finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_f
     if draw_3d:
         from ..results import opengl, report
 
-        opengl.start_probe()  # the test render runs beside the files and figures below
+        opengl.start_probe()  # started by run_femur already; else now, beside the files and figures below
     history_csv(result, out / "history.csv")
     result.save(out / "converged.npz", nodes=model.nodes, bars=model.bars, shells=model.shells)
     write_vtu(out / "converged.vtu", model.nodes, model.bars, model.shells, result)

@@ -121,6 +121,12 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
     bw = _lc.BODY_WEIGHT if body_weight is None else body_weight
     cases, cycles, beyond = load_setup(loads, contact, supports, stimulus, bw)
     prepare_folder(out, resume=resume, force=force, log=log)
+    if make_figures and render_3d:
+        from ..results import opengl
+
+        # the test render of the 3D output (a second of one core) overlaps the build and the
+        # first iteration's pattern, which leave the second core idle, not the output
+        opengl.start_probe()
     if max_iter is not None:
         params = params.replace(max_iterations=max_iter)
     t0 = time.perf_counter()
