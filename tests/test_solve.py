@@ -116,6 +116,24 @@ def test_resizing_reuses_pattern_and_stays_exact(backend):
         factors[-1][0].solve(factors[-1][2])
 
 
+def test_release_frees_the_factor_and_the_pattern_and_the_next_solve_rebuilds_them():
+    """``Structure.release`` (what ``femurbook run`` calls before its output): the factor and K's
+    pattern go, and the next solve builds them again with the same answer, bit for bit, and the
+    timings of the rebuild (pattern, analysis) recorded again."""
+    s = ball_model(seed=3)
+    first = s.solve()
+    assert first.timings["pattern"] > 0 and first.timings["analysis"] > 0
+    second = s.solve()
+    assert second.timings["pattern"] == 0 and second.timings["analysis"] == 0
+    s.release()
+    assert s._assembly is None and s.solver.engine is None
+    again = s.solve()
+    np.testing.assert_array_equal(again.displacement, first.displacement)
+    np.testing.assert_array_equal(again.bar_strain, first.bar_strain)
+    assert again.timings["pattern"] > 0 and again.timings["analysis"] > 0
+    assert s.solver.symbolic_analyses == 2
+
+
 @pytest.mark.parametrize("backend", backend_param(FAST))
 def test_two_structures_keep_their_own_analyses(backend):
     """Two structures solved in turn: each keeps its own symbolic analysis (one each, however

@@ -213,6 +213,8 @@ def _scatter_maps(asm: Assembly, nnz: int) -> list:
             S = sp.csc_matrix((mat.ravel()[keep], rows, ptr), shape=(nnz, n_el)).tocsr()
             if s.sparse_terms:
                 S.eliminate_zeros()  # storage only: a beam's K_axial has 36 non-zeros of 144
+            elif maps:  # the same pattern as the set's first map: share its index arrays
+                S = sp.csr_matrix((S.data, maps[0].indices, maps[0].indptr), shape=S.shape)
             maps.append(S)
         out.append(maps)
         offset, kept = offset + keep.size, kept + rows.size

@@ -367,6 +367,12 @@ class Structure:
             r.timings = dict(timings)
         return results
 
+    def release(self) -> None:
+        """Free what the last solve keeps for the next one: the solver's factor and symbolic
+        analysis and K's pattern (GBs on a fine femur); the next solve builds them again."""
+        self.solver.clear()
+        self._assembly = None
+
     # ---------------------------------------------------------------- helpers
     @property
     def bar_length(self) -> np.ndarray:

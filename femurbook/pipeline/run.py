@@ -187,10 +187,12 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         t_adapt = time.perf_counter() - t1
         if state["checkpoint"] is None:  # resumed a finished run: nothing new was checkpointed
             on_checkpoint(result.iterations)
+        dof = int(s.n_dof)
+        s.release()  # the factor and the pattern are not needed for the output: their memory goes first
         summary = finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_figures, log,
                          render_3d, dict(load_cases=[c.to_dict() for c in cases], contact=contact,
                                          supports=supports, stimulus=stimulus, body_weight_N=float(bw),
-                                         trabeculae=trabeculae, dof=int(s.n_dof)))
+                                         trabeculae=trabeculae, dof=dof))
     except CheckpointError as err:
         raise CheckpointError(f"{err}. Nothing was changed; --force starts afresh in {out}/ (replacing that "
                               "run), or --out chooses another folder") from None
