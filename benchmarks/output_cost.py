@@ -64,6 +64,10 @@ with tempfile.TemporaryDirectory() as d:
     out = Path(d)
     # first, cold (nothing of the output imported yet, as in a run): the run's own finishing step
     finish = find("finish", "_finish")
+    # a run starts the OpenGL test render with the run (femurbook.pipeline.run.run_femur), long
+    # before its output: here it is started and finished first as well
+    opengl.start_probe()
+    opengl.unavailable()
     t = time.perf_counter()
     s = finish(out, m, result, result.params, summary.get("edge_mm"), summary.get("quick", False), time.perf_counter(),
                0.0, 0.0, True, lambda *a: None)
