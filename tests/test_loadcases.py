@@ -187,7 +187,7 @@ def test_321_support_is_statically_determinate(model):
 
 
 # ------------------------------------------------------------------ one factor, several cases
-def test_solve_columns_equals_separate_solves():
+def test_solve_spd_with_several_right_hand_sides_equals_separate_solves():
     rng = np.random.default_rng(1)
     A = rng.normal(size=(40, 40))
     K = A @ A.T + 40 * np.eye(40)

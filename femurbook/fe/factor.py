@@ -53,37 +53,28 @@ def refine(solve, K, b: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 def refine_with_residual(solve, K, b: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, float]:
     """:func:`refine`, also returning ‖b − K x‖ of the x it returns (the norm it measured last)."""
-    nb = np.linalg.norm(b)
-    r = b - K @ x
-    nr = np.linalg.norm(r)
-    for _ in range(REFINE_STEPS):
-        if nr <= REFINE_TOL * nb:
-            break
-        x_new = x + solve(r)
-        r_new = b - K @ x_new
-        nr_new = np.linalg.norm(r_new)
-        if not nr_new < 0.5 * nr:  # at the round-off floor of ‖K x − b‖: stop
-            if nr_new < nr:
-                x, nr = x_new, nr_new
-            break
-        x, r, nr = x_new, r_new, nr_new
-    return x, float(nr)
+    X, nr = refine_columns(lambda R: solve(np.ascontiguousarray(R[:, 0]))[:, None], K, b[:, None], x[:, None].copy())
+    return X[:, 0], float(nr[0])
 
 
 def refine_columns(solve_many, K, B: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`refine_with_residual` for the columns of B (n, c) at once: each column follows the
-    same rule, the columns still refining share one multi-right-hand-side ``solve_many``.
-    Returns X and ‖B_j − K X_j‖ per column."""
-    nb = np.linalg.norm(B, axis=0)
+    """Iterative refinement of the columns of X (n, c) for K X = B with an existing factor's
+    ``solve_many``: the refinement rule, one definition for one load case and several.
+
+    Each column is refined until ‖B_j − K X_j‖ ≤ REFINE_TOL·‖B_j‖, or until its residual stops
+    halving (its round-off floor: the lower of the last two is kept), at most REFINE_STEPS
+    extra solves; the columns still refining share one ``solve_many`` per step. Returns X and
+    ‖B_j − K X_j‖ per column (the norms measured last)."""
+    nb = _column_norms(B)
     R = B - K @ X
-    nr = np.linalg.norm(R, axis=0)
+    nr = _column_norms(R)
     active = np.flatnonzero(~(nr <= REFINE_TOL * nb))
     for _ in range(REFINE_STEPS):
         if active.size == 0:
             break
         X_new = X[:, active] + solve_many(np.ascontiguousarray(R[:, active]))
         R_new = B[:, active] - K @ X_new
-        nr_new = np.linalg.norm(R_new, axis=0)
+        nr_new = _column_norms(R_new)
         better = nr_new < 0.5 * nr[active]  # else at its round-off floor: stop, keeping the lower residual
         take = better | (nr_new < nr[active])
         X[:, active[take]] = X_new[:, take]
@@ -92,6 +83,14 @@ def refine_columns(solve_many, K, B: np.ndarray, X: np.ndarray) -> tuple[np.ndar
         active = active[better]
         active = active[~(nr[active] <= REFINE_TOL * nb[active])]
     return X, nr
+
+
+def _column_norms(R: np.ndarray) -> np.ndarray:
+    """‖R_j‖ per column. One column is measured as the vector it is (a dot product), several
+    with one reduction over the rows: two roundings, each kept as it was for its own case."""
+    if R.shape[1] == 1:
+        return np.array([np.linalg.norm(R[:, 0])])
+    return np.linalg.norm(R, axis=0)
 
 
 def diagonal_slots(indptr: np.ndarray, indices: np.ndarray) -> np.ndarray | None:

@@ -241,16 +241,11 @@ def factorize(K: sp.spmatrix, backend: str | None = None) -> Factor:
 
 def solve_spd(K: sp.spmatrix, f: np.ndarray, backend: str | None = None) -> np.ndarray:
     """Solve K u = f for a symmetric positive definite K; ``f`` (n,) or (n, c), c load cases
-    solved with one factorisation (:func:`solve_columns`)."""
+    solved with one factorisation and one multi-right-hand-side refinement (:meth:`Factor.solve_many`)."""
     factor = factorize(K, backend)
-    return solve_columns(factor, f) if np.ndim(f) == 2 else factor.solve(f)
-
-
-def solve_columns(factor: Factor, B: np.ndarray) -> np.ndarray:
-    """Several right-hand sides (n, c) with one factor: each column gets the factor's own
-    refined ``solve`` (a pair of triangular solves and refinement; no new factorisation)."""
-    B = np.asarray(B, dtype=float)
-    if B.ndim != 2:
-        raise FemurbookError(f"right-hand sides must be an (n, c) array, got shape {B.shape}")
-    return np.column_stack([factor.solve(np.ascontiguousarray(B[:, j])) for j in range(B.shape[1])]) \
-        if B.shape[1] else np.zeros_like(B)
+    f = np.asarray(f, dtype=float)
+    if f.ndim == 1:
+        return factor.solve(f)
+    if f.ndim != 2:
+        raise FemurbookError(f"right-hand sides must be an (n,) or (n, c) array, got shape {f.shape}")
+    return factor.solve_many(np.ascontiguousarray(f))[0] if f.shape[1] else np.zeros_like(f)
