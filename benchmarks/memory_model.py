@@ -80,9 +80,9 @@ def main(argv=None) -> int:
     print(f"K (free DOFs, full symmetric CSR): {K.shape[0]:,} DOF, {K.nnz:,} non-zeros, {kb / 1e6:.0f} MB "
           f"(data {K.data.dtype}, indices {K.indices.dtype})")
     low = (K.nnz + K.shape[0]) // 2
-    print(f"  solve-path copies per the package's code: pattern indptr/indices copy {(K.indices.nbytes + K.indptr.nbytes) / 1e6:.0f} MB, "
-          f"lower mask {K.nnz / 1e6:.0f} MB, lower CSC int64 {low * 8 / 1e6:.0f} MB, PARDISO int32 ia/ja + values "
-          f"{low * 12 / 1e6:.0f} MB, lower values per factorisation {low * 8 / 1e6:.0f} MB")
+    print(f"  solve-path arrays per the package's code (the solver's pattern shares K's read-only index arrays): "
+          f"lower-triangle positions int32 {low * 4 / 1e6:.0f} MB, PARDISO int32 ja + values {low * 12 / 1e6:.0f} MB "
+          "(each factorisation gathers K's lower values straight into them)")
     P = md.Pardiso(K)
     del K
     t = time.perf_counter()

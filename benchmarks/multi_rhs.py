@@ -8,7 +8,7 @@ recovery.  Its ``Result.timings`` give the split; min over ``--repeats`` after a
 case, and the cost of one extra case as a fraction of the factorisation.
 
 Then the same K with PARDISO called directly (``benchmarks/mkl_direct.py``): c right-hand sides
-as c phase-33 calls (what the package does today, ``solve_columns``) against one phase-33 call
+as c phase-33 calls (what the package did before ``Factor.solve_many``) against one phase-33 call
 with nrhs = c (one pass over the factor for all of them).  Timings printed, never asserted.
 
 Run:  python benchmarks/multi_rhs.py [--repeats 3] [--quick]
