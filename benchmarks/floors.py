@@ -26,7 +26,13 @@ free DOFs and its load; ``--quick``: ``build_model(edge=9.0)``):
    2 cores: all ignored). Beside it: the big-square dgemm peak, PARDISO's measured rate, CHOLMOD's
    (its own OpenBLAS) on the same matrix and ordering.
 
-Run:  PYTHONPATH=. python benchmarks/floors.py [--quick]      (a few minutes; timings printed, never asserted)
+0. **Fresh memory.** Before anything else, in the fresh process: 512 MB allocated and written the
+   first time, then freed and allocated again. What the first time costs is the operating system's
+   (and a virtual machine's host's) work of providing pages; every large array a run allocates anew
+   (the first iteration's pattern, the factor's memory) pays it, the second time shows the machine
+   without it.
+
+Run:  PYTHONPATH=. python benchmarks/floors.py [--quick] [--fresh-only]      (a few minutes; timings printed, never asserted)
 """
 from __future__ import annotations
 
@@ -195,9 +201,19 @@ def supernodes(K, perm):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="build_model(edge=9.0) instead of the default femur")
+    ap.add_argument("--fresh-only", action="store_true", help="section 0 only (fresh memory), then stop")
     a = ap.parse_args(argv)
     print(f"CPU: {md.cpu()}; {md.mkl_version()}; {md.threads()} MKL threads")
     print(md.machine_note())
+    print("\n== 0. fresh memory (512 MiB float64 allocated and written, in this fresh process) ==")
+    for when in ("the first time", "again, after freeing it"):
+        t = time.perf_counter()
+        x = np.ones(64 * 2**20)
+        dt = time.perf_counter() - t
+        print(f"  {when:26s} {dt:7.3f} s = {x.nbytes / 1e9 / dt:6.2f} GB/s")
+        del x
+    if a.fresh_only:
+        return 0
 
     from femurbook.femur import build_model
     t = time.perf_counter()
