@@ -224,8 +224,7 @@ def _scatter_maps(asm: Assembly, nnz: int) -> list:
 def stiffness(asm: Assembly, sizes: list) -> sp.csr_matrix:
     """K of the free DOFs (N/mm, N·mm/rad) at ``sizes`` (one array per set, in ``asm.sets`` order)."""
     if asm.scatter is None:  # element by element
-        if asm.slot is None:
-            asm.keep, asm.slot = element_slots(asm)
+        asm.keep, asm.slot = element_slots(asm)  # held from now on (the maps, if any, are not used)
         values = np.concatenate([s.matrices(size).ravel() for s, size in zip(asm.sets, sizes)])[asm.keep]
         data = np.bincount(asm.slot, weights=values, minlength=len(asm.indices))
     else:

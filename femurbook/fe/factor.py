@@ -174,6 +174,7 @@ class Engine:
         self.pattern = pattern
         self.pivot_ratio = None
         self.factor_time = 0.0
+        self.analysis_time = 0.0  # s, the symbolic analysis (set by the solver that built the engine)
         self.K = None  # the matrix last factored (refinement measures residuals against it)
         self.factorisations = 0  # numeric factorisations so far: names the factor a Factor holds
 

@@ -138,9 +138,7 @@ class PardisoEngine(Engine):
     def _lower_values(self, K):
         return self.pattern.lower_values(K, out=self.a)  # straight into the array PARDISO reads
 
-    def _numeric(self, low, diag):
-        if low is not self.a:
-            self.a[:] = low
+    def _numeric(self, low, diag):  # low is self.a, filled by _lower_values
         self._call(22)
         df = np.zeros(self.n)  # pivots of the factor, in elimination order …
         da = np.zeros(self.n)  # … and the diagonal of the (scaled) matrix they came from

@@ -105,7 +105,8 @@ class Factor:
         self.name = engine.name
         self.pivot_ratio = engine.pivot_ratio
         self.factor_time = engine.factor_time  # s, the numeric factorisation
-        self.analysis_time = 0.0  # s, the symbolic analysis done for this factor (0 when reused)
+        # s, the symbolic analysis this factor paid for: its engine's, on the engine's first factorisation
+        self.analysis_time = engine.analysis_time if engine.factorisations == 1 else 0.0
         self._number = engine.factorisations
 
     def solve(self, b: np.ndarray) -> np.ndarray:
@@ -150,7 +151,6 @@ class Solver:
         self.engine: Engine | None = None
         self.symbolic_analyses = 0
         self.failed: dict[str, str] = {}  # backends that failed here, with why: not tried again
-        self._analysis_time = 0.0
 
     def __repr__(self) -> str:
         return f"Solver({self.backend!r})"
@@ -183,7 +183,7 @@ class Solver:
         self.clear()  # free the old analysis and factor before building the new ones
         t = time.perf_counter()
         self.engine = _ENGINES[name](SparsityPattern(K))
-        self._analysis_time += time.perf_counter() - t
+        self.engine.analysis_time = time.perf_counter() - t
         self.symbolic_analyses += 1
         return self.engine
 
@@ -191,13 +191,12 @@ class Solver:
         """Factor the symmetric positive definite K (free DOFs only): the fallback policy above."""
         K = canonical_csr(K)
         chain = self._chain()
-        self._analysis_time = 0.0
         for i, name in enumerate(chain):
             try:
                 eng = self._engine_for(name, K)
                 eng.factor(K)
                 _check_pivots(eng)
-                return self._factor(eng)
+                return Factor(eng)
             except SingularMatrixError:
                 if name == "superlu":
                     raise
@@ -215,12 +214,7 @@ class Solver:
         eng = _backends.SuperLUEngine(None)
         eng.factor(K)
         _check_pivots(eng)
-        return self._factor(eng)
-
-    def _factor(self, eng: Engine) -> Factor:
-        f = Factor(eng)
-        f.analysis_time = self._analysis_time
-        return f
+        return Factor(eng)
 
 
 def _check_pivots(eng: Engine) -> None:
