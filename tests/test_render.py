@@ -288,3 +288,34 @@ def test_results_md_comes_before_the_3d_files_names_them_once_drawn_and_says_whe
     assert f"`{report.PICTURE}`" in md and f"`{report.ANIMATION}`" not in md
     assert "no 3D files: RuntimeError: the GPU went away" in md
     assert s["time_split_s"]["render_3d"] > 0 and (out / report.PICTURE).exists()
+
+
+# ------------------------------------------------------------------ the trabecular groups: bars by the sign of their strain
+def test_groups_scene_shows_each_bar_in_the_group_of_its_sign(gl):
+    """Six bars in the coronal plane y = 0 (the head centre at the origin, shaft along z), one far
+    outside the slab; strains and radii chosen so that each rule decides one bar."""
+    nodes = np.array([[0.0, 0, 0], [0, 0, -20], [5, 0, 0], [5, 0, -20], [10, 0, 0], [10, 0, -20],
+                      [-5, 0, 0], [-5, 0, -20], [-10, 0, 0], [-10, 0, -20], [0, 30, 0], [0, 30, -20]])
+    bars = np.arange(12).reshape(6, 2)
+    lm = {"head_centre": np.zeros(3), "head_radius": 23.0, "shaft_axis": np.array([0.0, 0, 1])}
+    r = np.array([1.0, 1.0, 0.1, 1.0, 1.0, 1.0])           # bar 2 below the 0.25 mm drawn
+    eps = np.array([2e-3, -1e-3, 3e-3, -5e-4, 1e-12, 2e-3])  # bar 4: no sign (below the tie); bar 5: outside the slab
+    sections = PAPER.bar_radius.section_index(r)
+    with scene.Scene(nodes, bars, None, lm, view="coronal", cut="slab", width=8.0, region="whole",
+                     colour="sign", min_radius=0.25, window_size=SIZE) as sc:
+        img = sc.set_state(sections, bar_strain=eps).image()
+    assert sc.shown == {"tension": 1, "compression": 2}     # bars 0 | 1 and 3
+    red = np.all(img == np.array([0xc0, 0x39, 0x2b]), axis=2) | (
+        (img[..., 0].astype(int) - img[..., 2].astype(int)) > 60)
+    blue = (img[..., 2].astype(int) - img[..., 0].astype(int)) > 60
+    assert red.any() and blue.any()                        # both groups drawn, in their two colours
+
+
+def test_groups_needs_the_strains(gl):
+    nodes = np.array([[0.0, 0, 0], [0, 0, -20]])
+    with scene.Scene(nodes, np.array([[0, 1]]), None, {}, view="coronal", cut="slab", colour="sign",
+                     region="whole", window_size=SIZE) as sc:
+        with pytest.raises(FemurbookError, match="needs the bars' strains"):
+            sc.set_state(np.array([10]))
+    with pytest.raises(FemurbookError, match="colour must be 'radius' or 'sign'"):
+        scene.Scene(nodes, np.array([[0, 1]]), view="coronal", colour="tension", window_size=SIZE)

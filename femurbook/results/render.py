@@ -2,6 +2,8 @@
 
 * :func:`render`, :func:`render_result` -- one state (section indices) in ``views``, as an
   image array and optionally a PNG;
+* :func:`groups` -- the trabecular groups: a coronal slab of the thick bars, tension and
+  compression in two colours (the 3D counterpart of the paper's Figure 6);
 * :func:`animation` -- an animated GIF, one frame per saved state of an adaptation;
 * :func:`loads_of` -- the load groups of a femur model, to draw as arrows;
 * :func:`write_png`, :func:`write_gif`, :func:`png_bytes` -- the image files.
@@ -75,6 +77,34 @@ def render_result(model, result, state=-1, path=None, **kw) -> np.ndarray:
                   getattr(model, "landmarks", {}), path=path, params=result.params, **kw)
 
 
+#: :func:`groups`: the slab's thickness (mm) and the thinnest bar drawn (mm) by default.
+GROUPS_SLAB = 8.0
+GROUPS_MIN_RADIUS = 0.25
+
+
+def groups(model, result, state=-1, path=None, *, width=GROUPS_SLAB, min_radius=GROUPS_MIN_RADIUS,
+           window_size=(900, 900), **scene_kw) -> np.ndarray:
+    """The trabecular groups of the proximal femur: bars at least ``min_radius`` mm thick in a
+    coronal slab ``width`` mm thick through the head centre, seen from the front, in tension and
+    in compression in two colours; the cortex of the slab grey. ``result.bar_strain`` gives the
+    signs (the last state's), so only ``state=-1`` is drawn. Returns the image; writes a PNG to
+    ``path`` if given."""
+    if state != -1:
+        raise FemurbookError("groups() draws the last state only: the result keeps the strains of that state")
+    scene_kw.setdefault("loads", loads_of(model))
+    scene_kw.setdefault("fixed", getattr(model, "fixed", None))
+    scene_kw.setdefault("title", "trabecular groups: a %g mm coronal slab, bars of r >= %g mm" % (width, min_radius))
+    with Scene(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), view="coronal", cut="slab",
+               width=width, colour="sign", min_radius=min_radius, window_size=window_size, params=result.params,
+               **scene_kw) as sc:
+        img = sc.set_state(result.bar_sections[-1], result.shell_sections[-1], bar_strain=result.bar_strain).image()
+        shown = dict(sc.shown)
+    if path is not None:
+        write_png(path, img)
+    groups.shown = shown
+    return img
+
+
 def animation(model, result, path, *, view="coronal", states=None, window_size=(480, 560), fps=6.0,
               hold: float = 1.5, progress=None, **scene_kw) -> Path:
     """An animated GIF of the adaptation: one frame per saved state of ``result`` (all by
@@ -89,7 +119,7 @@ def animation(model, result, path, *, view="coronal", states=None, window_size=(
     with Scene(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), view=view,
                window_size=window_size, params=result.params, **scene_kw) as sc:
         for i in states:
-            text = f"iteration {i}" if i else "base model: every bar at the minimum radius"
+            text = f"iteration {i}" if i else "base model: all bars thinnest"
             if eff is not None and i < len(eff):
                 text += f"\n{int(eff[i]):,} effective bars"
             frames.append(sc.set_state(result.bar_sections[i], result.shell_sections[i], text=text).image())

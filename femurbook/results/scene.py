@@ -39,9 +39,17 @@ VIEW_TITLES = {"anterior": "anterior", "medial": "medial", "coronal": "coronal c
 #: Default cut of each view (see :class:`Scene`).
 VIEW_CUTS = {"anterior": None, "medial": None, "coronal": "coronal", "head": None}
 BACKGROUND = (255, 255, 255)
+#: Dark means thick for bars and cortex alike (one meaning per colour).
 BAR_CMAP = "inferno_r"
-CORTEX_CMAP = "viridis"
-LOAD_COLOUR = "#d62728"
+CORTEX_CMAP = "viridis_r"
+LOAD_COLOUR = "#222222"
+#: ``colour="sign"``: bars in tension and in compression (the paper's Figure 6 colours them by
+#: sign too), the cortex in one neutral grey.
+TENSION_COLOUR = "#c0392b"
+COMPRESSION_COLOUR = "#2166ac"
+NEUTRAL_CORTEX = "#c8c8c8"
+#: ``colour="sign"``: a strain within this of zero (strain) has no sign and is drawn in neither group.
+SIGN_TIE = 1e-9
 SUPPORT_COLOUR = "#555555"
 FAINT_COLOUR = "#d4d4d4"
 TEXT_BAND = 50  # px at the top of a picture kept free for its title
@@ -195,17 +203,25 @@ class Scene:
     force per node (3,) or (p, 3) N)} or None; ``fixed``: node ids of the supports or None;
     ``minimum``: "hide", "faint" or "tube" for bars at the minimum section; ``window_size``:
     (width, height) px; ``antialias``: 4x multisampling (slower in software OpenGL).
+    ``colour``: "radius" (bars coloured by radius, the cortex by thickness) or "sign" (bars in
+    tension and in compression in two colours, the cortex grey: :meth:`set_state` then needs
+    ``bar_strain``); ``min_radius`` (mm): only bars at least this thick are drawn.
     """
 
     def __init__(self, nodes, bars, shells=None, landmarks=None, *, view="anterior", cut="default",
                  region="proximal", width=5.0, loads=None, fixed=None, params: AdaptationParameters = PAPER,
                  minimum="hide", window_size=(600, 720), cortex_opacity=1.0, scalar_bars=True, title=None,
-                 antialias=True):
+                 antialias=True, colour="radius", min_radius=None):
         self.pv = pyvista()
         if view not in VIEWS:
             raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
         if minimum not in ("faint", "hide", "tube"):
             raise FemurbookError(f"minimum must be 'faint', 'hide' or 'tube', got {minimum!r}")
+        if colour not in ("radius", "sign"):
+            raise FemurbookError(f"colour must be 'radius' or 'sign', got {colour!r}")
+        if min_radius is not None and not (np.isfinite(min_radius) and min_radius >= 0):
+            raise FemurbookError(f"min_radius must be a radius in mm (>= 0) or None, got {min_radius!r}")
+        self.colour, self.min_radius = colour, min_radius
         self.nodes = np.asarray(nodes, float)
         if self.nodes.ndim != 2 or self.nodes.shape[1] != 3:
             raise FemurbookError(f"nodes must be an (n, 3) array of coordinates in mm, got shape {self.nodes.shape}")
@@ -291,9 +307,10 @@ class Scene:
             self._meshes[key] = held
             self._actors[key] = self.plotter.add_mesh(held, render=False, reset_camera=False, **kw)
 
-    def set_state(self, bar_sections, shell_sections=None, text=None) -> "Scene":
+    def set_state(self, bar_sections, shell_sections=None, text=None, bar_strain=None) -> "Scene":
         """Show one state: bar and shell section indices (as ``AdaptationResult`` keeps them;
-        ``shell_sections`` None: every shell at the minimum thickness)."""
+        ``shell_sections`` None: every shell at the minimum thickness); ``bar_strain`` (m,)
+        strain of every bar, for ``colour="sign"``."""
         pv = self.pv
         bs = np.asarray(bar_sections).reshape(-1)
         if bs.shape != (len(self.bars),):
@@ -301,6 +318,10 @@ class Scene:
         sel = self.bar_sel
         s = bs[sel]
         show = (s > 0) if self.minimum != "tube" else effective_sections(s)
+        if self.min_radius is not None:
+            show &= self.params.bar_radius.size_of(s) >= self.min_radius
+        if self.colour == "sign":
+            return self._set_signed(bs, show, shell_sections, text, bar_strain)
         big = sel[show]
         small = sel[s == 0] if self.minimum == "faint" else sel[:0]
         self.shown = {"tubes": len(big), "faint": len(small)}
@@ -326,6 +347,38 @@ class Scene:
             elif len(t):
                 self._cortex.cell_data["thickness_mm"][:] = t
                 self._cortex.Modified()
+        label = "\n".join(x for x in (self.title, text) if x)
+        if "text" in self._actors:
+            self._actors["text"].SetInput(label)
+        elif label:
+            self._actors["text"] = self.plotter.add_text(label, position=(8, self.plotter.window_size[1] - 48),
+                                                         font_size=11, color="black", render=False)
+        return self
+
+    def _set_signed(self, bs, show, shell_sections, text, bar_strain) -> "Scene":
+        """:meth:`set_state` for ``colour="sign"``: tension and compression as two tube sets."""
+        if bar_strain is None:
+            raise FemurbookError("colour='sign' needs the bars' strains: set_state(..., bar_strain=result.bar_strain)")
+        eps = np.asarray(bar_strain, float).reshape(-1)
+        if eps.shape != (len(self.bars),):
+            raise FemurbookError(f"bar_strain has {eps.size} entries for {len(self.bars)} bars")
+        e = eps[self.bar_sel]
+        a, c, ring = self._frames
+        self.shown = {}
+        for key, colour, side in (("tension", TENSION_COLOUR, e > SIGN_TIE),
+                                  ("compression", COMPRESSION_COLOUR, e < -SIGN_TIE)):
+            pick = show & side
+            self.shown[key] = int(pick.sum())
+            r = self.params.bar_radius.size_of(bs[self.bar_sel[pick]])
+            self._show(key, tubes_of(a[pick], c[pick], ring[pick], r), color=colour, smooth_shading=True)
+        if len(self.shells) and "cortex" not in self._actors:
+            self._cortex = cortex(self.nodes, self.shells[self.shell_sel], np.zeros(len(self.shell_sel)))
+            self._actors["cortex"] = self.plotter.add_mesh(self._cortex, render=False, reset_camera=False,
+                                                           color=NEUTRAL_CORTEX, opacity=self.cortex_opacity)
+        if self.scalar_bars and "legend" not in self._actors:   # a key in words, in black, at the bottom left
+            self._actors["legend"] = self.plotter.add_text(
+                "red: bars in tension\nblue: bars in compression\ngrey: cortex", position="lower_left",
+                font_size=11, color="black", render=False)
         label = "\n".join(x for x in (self.title, text) if x)
         if "text" in self._actors:
             self._actors["text"].SetInput(label)
