@@ -22,8 +22,6 @@ import sys
 from pathlib import Path
 
 from .errors import FemurbookError
-from .femur.model import QUICK_EDGE
-from .method.mechanostat import PAPER
 
 #: Names that live in the pipeline modules: importing one of them from here fails with an
 #: ImportError saying which module holds it (not a bare "cannot import name").
@@ -42,37 +40,15 @@ def _parser():
     p = argparse.ArgumentParser(prog="femurbook", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="optimise the femur with the paper's parameters and write the results")
-    r.add_argument("--edge", type=float, default=None, help="target tet edge length in mm (default: paper scale)")
-    r.add_argument("--quick", action="store_true", help=f"coarse mesh (edge {QUICK_EDGE:g} mm): a quick preview")
-    r.add_argument("--max-iter", type=int, default=None, help=f"maximum iterations in all (default {PAPER.max_iterations}; with --resume: the run's own)")
+    from .pipeline.options import add_run_arguments
+
+    add_run_arguments(r)   # the run's options (femurbook.pipeline.options), then what is about this command
     r.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint, with the options it was started with")
     r.add_argument("--out", default="femurbook-results", help="output folder (default femurbook-results/)")
     r.add_argument("--force", action="store_true", help="overwrite another run's results in --out")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--no-figures", action="store_true", help="skip the PNG figures (and the 3D ones)")
     r.add_argument("--no-3d", action="store_true", help="skip the 3D picture and the animation")
-    r.add_argument("--loads", default=None, metavar="LIST",
-                   help="activities as load cases, e.g. stance,walking,stairs (default: the paper's stance); "
-                        "'help' lists them")
-    r.add_argument("--contact", choices=("point", "distributed"), default=None,
-                   help="hip contact on the paper's 7 nodes (default) or spread over the head")
-    r.add_argument("--supports", choices=("fixed", "free"), default=None,
-                   help="fixed distal condyles (default) or a knee load with a 3-2-1 support")
-    r.add_argument("--stimulus", choices=("max", "daily"), default=None,
-                   help="combine the cases' strains: largest |strain| (default) or daily-stimulus mean")
-    r.add_argument("--cycles", default=None, metavar="LIST",
-                   help="cycles per day for --stimulus daily, e.g. walking=6000,stairs=50")
-    r.add_argument("--body-weight", type=float, default=None, metavar="N",
-                   help="body weight in N for the activities given in %%BW (default: the paper's patient)")
-    r.add_argument("--trabeculae", choices=("bars", "beams"), default=None,
-                   help="trabecular elements: bars (the paper, default) or beams (axial + bending stimulus)")
-    r.add_argument("--surface", default=None, metavar="FILE",
-                   help="your own closed femur surface (STL, OBJ, PLY, VTK) instead of the LLP26 mean femur")
-    r.add_argument("--side", choices=("left", "right"), default=None, help="side of the --surface femur (default left)")
-    r.add_argument("--units", choices=("mm", "cm", "m", "in"), default=None,
-                   help="units of the --surface file (default mm)")
-    r.add_argument("--preset", choices=("phillips2015",), default=None,
-                   help="adaptation settings of Phillips, Villette & Modenese 2015 instead of the paper's")
     st = sub.add_parser("study", help="run a study file (many femurs, many parameters) on Dask and tabulate it")
     st.add_argument("file", help="the study file (TOML)")
     st.add_argument("--out", default=None, help="study folder (default: <file name>-study/); a restart skips finished runs")
@@ -94,22 +70,6 @@ def _parser():
     return p
 
 
-def _parse_cycles(text):
-    """{'walking': 6000.0, ...} from 'walking=6000,stairs=50'."""
-    out = {}
-    for item in (text or "").split(","):
-        if not item.strip():
-            continue
-        name, sep, value = item.partition("=")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise FemurbookError(f"--cycles wants name=number pairs, got {item!r}") from None
-        if not sep:
-            raise FemurbookError(f"--cycles wants name=number pairs, got {item!r}")
-    return out
-
-
 def _run(args) -> int:
     """``femurbook run``: the load-case flags as they are, then the run (which checks them)."""
     from .pipeline.run import run_femur
@@ -120,12 +80,13 @@ def _run(args) -> int:
 
         print(describe())
         return 0
-    run_femur(out=args.out, edge=args.edge, quick=args.quick, max_iter=args.max_iter, resume=args.resume,
-              force=args.force, progress=not args.no_progress, make_figures=not args.no_figures,
-              render_3d=not args.no_3d, loads=loads, contact=args.contact, supports=args.supports,
-              stimulus=args.stimulus, body_weight=args.body_weight,
-              trabeculae=args.trabeculae, surface=args.surface, side=args.side, units=args.units,
-              preset=args.preset, cycles=None if args.cycles is None else _parse_cycles(args.cycles))
+    from .pipeline.options import from_arguments, parse_cycles
+
+    options = from_arguments(args)
+    if options["cycles"] is not None:
+        options["cycles"] = parse_cycles(options["cycles"])
+    run_femur(out=args.out, resume=args.resume, force=args.force, progress=not args.no_progress,
+              make_figures=not args.no_figures, render_3d=not args.no_3d, **options)
     return 0
 
 

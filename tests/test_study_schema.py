@@ -97,7 +97,7 @@ def _error(tmp_path, text) -> str:
      ", line 3: factor mode_2 range: expected [low, high] (two values), found [-1.0] (a list)"),
     ('[factors]\nk = [12]\nwhen = 2024-05-01\n',
      ", line 3: unknown factor 'when'; expected one of: target_strain, lazy_zone_low, lazy_zone_high, "
-     "resorption_strain, k, edge, load_scale, surface, loads, contact, supports, mode_1 ... mode_26"),
+     "resorption_strain, k, edge, load_scale, surface, loads, cycles, contact, supports, stimulus, trabeculae, mode_1 ... mode_26"),
     ('[factors]\nk = [12]\n[factor]\n', ", line 3: unknown table [factor] (did you mean 'factors'?); a study file "
                                          "has the tables [study], [base], [factors], [outputs]"),
     ('[study]\nname = "x"\n', ": the file has no [factors] table: expected a table of at least one factor to vary"),

@@ -28,6 +28,7 @@ from ..femur.model import QUICK_EDGE  # target tet edge (mm) of ``--quick``
 from ..method.adaptation import adapt
 from ..method.checkpoint import read_checkpoint
 from ..method.mechanostat import PAPER, AdaptationParameters
+from .options import RECORDED
 from .own_femur import resolve_surface
 from .output import (RUN_FILES, finish, load_run, prepare_folder, refuse_if_locked, remove_if_empty, slice_limits,
                      write_json)
@@ -50,10 +51,10 @@ class RunInterrupted(KeyboardInterrupt):
         return f"interrupted after iteration {self.iteration} in {self.out}/"
 
 
-#: the options of a run, as ``run_femur`` takes them; ``run.json`` records them, and ``--resume``
-#: continues a run with them (an option given again must agree; ``max_iter`` may be raised)
-RUN_OPTIONS = {"edge": None, "quick": False, "max_iter": None, "loads": None, "cycles": None, "body_weight": None,
-               "contact": "point", "supports": "fixed", "stimulus": "max", "trabeculae": "bars"}
+#: the options of a run that ``run.json`` records, with their defaults
+#: (:data:`femurbook.pipeline.options.RECORDED`); ``--resume`` continues a run with them (an option
+#: given again must agree; ``max_iter`` may be raised)
+RUN_OPTIONS = RECORDED
 
 
 def _flag(name: str) -> str:

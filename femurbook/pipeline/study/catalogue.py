@@ -8,6 +8,7 @@ import numpy as np
 
 from ...errors import FemurbookError
 from ...fe.geometry import triangle_areas
+from ..options import STUDY_CHOICES
 
 
 class StudyError(FemurbookError):
@@ -28,18 +29,18 @@ NUMERIC_FACTORS = {
 }
 #: Whole-number factors.
 INTEGER_FACTORS = ("k",)
-#: Factors whose values are not numbers.
+#: Factors whose values are not numbers: the study's own, then every run option a study may vary
+#: (:data:`femurbook.pipeline.options.STUDY_CHOICES`: contact, supports, stimulus, trabeculae).
 CATEGORICAL_FACTORS = {
     "surface": "a closed femur surface file (STL, OBJ, PLY, VTK); \"\" for the LLP26 femur",
     "loads": "activities as load cases, e.g. \"stance,walking,stairs\" (femurbook.femur.loadcases); \"\" for the paper's",
-    "contact": "hip contact: \"point\" (the paper's 7 nodes) or \"distributed\"",
-    "supports": "\"fixed\" distal condyles (the paper's) or \"free\" (knee load, 3-2-1 support)",
-}
-CHOICES = {"contact": ("point", "distributed"), "supports": ("fixed", "free")}
+    "cycles": "cycles per day of the activities for stimulus \"daily\", e.g. \"walking=6000,stairs=50\"; \"\" for none",
+} | {o.name: " or ".join(f'"{c}"' for c in o.choices) + ": " + o.help for o in STUDY_CHOICES.values()}
+CHOICES = {o.name: o.choices for o in STUDY_CHOICES.values()}
 #: The value a factor has in a run that does not vary it (the paper's).
 DEFAULTS = {"target_strain": 1250e-6, "lazy_zone_low": 1000e-6, "lazy_zone_high": 1500e-6,
             "resorption_strain": 250e-6, "k": 16, "edge": None, "load_scale": 1.0, "surface": "", "loads": "",
-            "contact": "point", "supports": "fixed"}
+            "cycles": ""} | {o.name: o.default for o in STUDY_CHOICES.values()}
 #: Keys allowed in ``[base]`` besides the factors.
 BASE_KEYS = {"quick": bool, "max_iter": int, "figures": bool, "units": str, "side": str, "preset": str}
 

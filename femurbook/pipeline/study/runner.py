@@ -120,6 +120,7 @@ def execute_run(run_id: str, cfg: dict, folder: str) -> dict:
     afresh, and the result's "note" says so. Returns {"id", "state": "done"|"failed", "error",
     "time_s", "skipped", "note"}.
     """
+    from ..options import STUDY_CHOICES, parse_cycles
     from ..run import run_femur
 
     folder = Path(folder)
@@ -145,7 +146,8 @@ def execute_run(run_id: str, cfg: dict, folder: str) -> dict:
                 say(f"study: {note}")
             summary = run_femur(out=folder, edge=edge, quick=cfg["quick"], resume=resume, force=force,
                                 progress=False, params=params, model=model, make_figures=cfg["figures"], log=say,
-                                loads=cfg["loads"] or None, contact=cfg["contact"], supports=cfg["supports"])
+                                loads=cfg["loads"] or None, cycles=parse_cycles(cfg["cycles"]) if cfg["cycles"] else None,
+                                **{name: cfg[name] for name in STUDY_CHOICES})
         if cfg.get("preset"):
             summary["preset"] = cfg["preset"]
         summary["calcar_mm"] = calcar_thickness(model.nodes, model.shells,

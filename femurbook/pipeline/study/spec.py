@@ -221,6 +221,14 @@ def _check_run(study: Study, run: Run, lines=None):
     if cfg["load_scale"] != 1.0 and (cfg["loads"] or cfg["contact"] != "point" or cfg["supports"] != "fixed"):
         _fail(src, f"{run.id}: load_scale scales the paper's load case only; not with loads, contact "
                    "or supports changed", [], lines)
+    try:   # the load options as the run will check them: a daily stimulus needs activities and their cycles
+        from ..options import parse_cycles
+        from ..run import load_setup
+
+        load_setup(cfg["loads"] or None, cfg["contact"], cfg["supports"], cfg["stimulus"], None,
+                   parse_cycles(cfg["cycles"]) if cfg["cycles"] else None)
+    except FemurbookError as exc:
+        _fail(src, f"{label}: {exc}", [], lines)
     if cfg["edge"] is not None and cfg["quick"]:
         _fail(src, "give either quick = true or an edge, not both", ["base", "quick"], lines)
     try:
