@@ -12,8 +12,9 @@ parts:
       - file: 05-mechanostat
       - file: 06-femur-optimisation
       - file: 07-convergence
-      - file: 08-beyond-the-paper
-      - file: 09-many-femurs
+      - file: 08-loads-and-supports
+      - file: 09-beams
+      - file: 10-many-femurs
   - caption: Appendices
     chapters:
       - file: 90-appendix-elements

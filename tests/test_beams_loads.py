@@ -1,5 +1,5 @@
-"""Beams for trabeculae together with the load options of chapter 8: several load cases, the
-distributed hip contact and the free (3-2-1) supports, on a coarse femur."""
+"""Beams for trabeculae (chapter 9) together with the load options of chapter 8: several load
+cases, the distributed hip contact and the free (3-2-1) supports, on a coarse femur."""
 import json
 
 import numpy as np

@@ -1,7 +1,7 @@
 """Studies: many femurs and many parameters, each run a task on ``dask.distributed``.
 
 A study is data: a TOML file names a base configuration, the *factors* to vary and
-the *outputs* to collect (chapter 9 shows two)::
+the *outputs* to collect (chapter 10 shows two)::
 
     [study]
     name = "shape"
