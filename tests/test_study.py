@@ -226,6 +226,23 @@ def test_local_cluster_study_matches_plain_runs(local_study, plain_runs, study_f
     _same_tables(read_table(out / "table.csv"), rows)
 
 
+def test_without_dask_a_study_runs_on_a_local_pool(study_file, plain_runs, tmp_path, monkeypatch):
+    """Dask missing: the same study on the standard library's process pool gives the plain runs' table,
+    and a remote scheduler is refused before anything is written."""
+    from femurbook.pipeline.study import run_study, runner
+
+    monkeypatch.setattr(runner, "dask_installed", lambda: False)
+    out = tmp_path / "pool"
+    with pytest.raises(StudyError, match="needs Dask"):
+        run_study(study_file, out, scheduler="tcp://127.0.0.1:8786", log=lambda *a: None)
+    assert not out.exists()
+    lines = []
+    res = run_study(study_file, out, workers=2, log=lines.append)
+    assert res["done"] == 2 and not res["failed"]
+    assert any("local pool of 2 worker processes" in line for line in lines)
+    _assert_same_as_plain(read_table(out / "table.csv"), plain_runs)
+
+
 def _env():
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parent.parent)

@@ -6,12 +6,17 @@ folder ``run-NNN/`` with a ``status.json``.
 skipped); a failing run is recorded with its error and never raises. :func:`run_study` starts
 a ``LocalCluster`` (one single-thread worker per core, the solver's BLAS/MKL threads set to
 match) or connects to a scheduler, submits the unfinished runs, prints progress lines with an
-ETA and writes the table (:mod:`.table`), also when it is stopped.
+ETA and writes the table (:mod:`.table`), also when it is stopped. Without Dask installed, a
+local study runs on a pool of worker processes of the standard library (:class:`LocalPool`),
+with the same tasks, folders and table; only a remote scheduler needs Dask.
 """
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import errno
 import json
+import multiprocessing
 import os
 import platform
 import time
@@ -199,8 +204,82 @@ def check_scheduler_address(address) -> str:
     return address
 
 
+def dask_installed() -> bool:
+    """True if ``dask.distributed`` can be imported (the ``dask[distributed]`` package)."""
+    try:
+        import dask  # noqa: F401
+        import distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _solver_threads_env(threads) -> dict:
+    """The environment that sets a worker's BLAS/MKL/OpenMP threads before it imports numpy."""
+    return {v: str(threads) for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+
+
+class LocalPool:
+    """A local pool of ``workers`` fresh worker processes with the few calls of a Dask client a study
+    makes (``submit``, ``run``, ``scheduler_info``, ``close``): the study's executor without Dask."""
+
+    def __init__(self, workers: int, threads: int = 1):
+        self.workers = workers
+        self._env = _solver_threads_env(threads)
+        self._pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+
+    @contextlib.contextmanager
+    def _worker_env(self):
+        """The workers' thread settings in the environment while workers may start (they inherit it)."""
+        saved = {k: os.environ.get(k) for k in self._env}
+        os.environ.update(self._env)
+        try:
+            yield
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    def submit(self, fn, *args, key=None, pure=None):
+        with self._worker_env():
+            return self._pool.submit(fn, *args)
+
+    def run(self, fn):
+        """``fn()`` on one worker, as {name: result} (Dask's ``Client.run`` runs it on every worker)."""
+        return {"local": self.submit(fn).result()}
+
+    def scheduler_info(self):
+        return {"workers": {f"local-{i}": {} for i in range(self.workers)}}
+
+    def close(self):
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _wait_first(pending, timeout):
+    """(finished, still pending) of Dask or local futures, waiting at most ``timeout`` s for the first."""
+    if all(isinstance(f, concurrent.futures.Future) for f in pending):
+        done, rest = concurrent.futures.wait(pending, timeout=timeout, return_when=concurrent.futures.FIRST_COMPLETED)
+        return set(done), set(rest)
+    from distributed import wait
+
+    try:
+        done, rest = wait(pending, timeout=timeout, return_when="FIRST_COMPLETED")
+    except TimeoutError:
+        return set(), set(pending)
+    return set(done), set(rest)
+
+
 def _start_client(scheduler, workers, threads):
-    """A distributed.Client: to ``scheduler``, or to a new LocalCluster of ``workers`` single-thread workers."""
+    """A distributed.Client: to ``scheduler``, or to a new LocalCluster of ``workers`` single-thread workers;
+    without Dask, a :class:`LocalPool` of ``workers`` processes (a scheduler then needs Dask)."""
+    n = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
+    if not dask_installed():
+        if scheduler:
+            raise StudyError(f"--scheduler {scheduler} needs Dask, which is not installed: "
+                             "pip install 'dask[distributed]', or leave out --scheduler to run on this machine")
+        return LocalPool(n, threads), None
     import dask
     from distributed import Client, LocalCluster
 
@@ -209,9 +288,8 @@ def _start_client(scheduler, workers, threads):
             return Client(scheduler, timeout="20s"), None
         except (OSError, TimeoutError, ValueError) as exc:
             raise StudyError(f"cannot reach the Dask scheduler at {scheduler}: {exc}; nothing was written") from None
-    n = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
     # the solver's threads: set in each worker's environment before it imports numpy
-    env = {v: str(threads) for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    env = _solver_threads_env(threads)
     with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in env.items()}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=threads, processes=True, dashboard_address=":0",
                                silence_logs=40)
@@ -278,6 +356,9 @@ def run_study(study, out, scheduler=None, workers=None, threads: int = 1, log=pr
         study = load_study(study)
     if scheduler is not None:
         check_scheduler_address(scheduler)
+        if not dask_installed():
+            raise StudyError(f"--scheduler {scheduler} needs Dask, which is not installed; nothing was written: "
+                             "pip install 'dask[distributed]', or leave out --scheduler to run on this machine")
     for name, v in (("workers", workers), ("threads", threads)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
             raise StudyError(f"{name} must be a whole number >= 1, got {v!r}")
@@ -314,8 +395,6 @@ def _run_in(study: Study, out: Path, scheduler, workers, threads, log) -> dict:
 
 
 def _run_locked(study: Study, out: Path, scheduler, workers, threads, log) -> dict:
-    from distributed import wait
-
     known = check_study_folder(study, out)  # again, now that the folder is ours
     todo, skipped, redone = [], 0, []
     for run in study.runs:
@@ -340,7 +419,8 @@ def _run_locked(study: Study, out: Path, scheduler, workers, threads, log) -> di
                 write_json(out / "study.json", study.to_dict())
             n_workers = max(1, len(client.scheduler_info()["workers"]))
             worker_cpus = sorted(set(client.run(cpu_model).values()))
-            where = scheduler or f"a local cluster of {n_workers} workers x {threads} thread"
+            where = scheduler or (f"a local cluster of {n_workers} workers x {threads} thread" if cluster is not None
+                                  else f"a local pool of {n_workers} worker processes (Dask is not installed)")
             log(f"running on {where}")
             futures = {}
             for run in todo:
@@ -352,10 +432,7 @@ def _run_locked(study: Study, out: Path, scheduler, workers, threads, log) -> di
                 futures[fut] = run
             pending, last = set(futures), None
             while pending:
-                try:
-                    finished_now, pending = wait(pending, timeout=2.0, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    finished_now = set()
+                finished_now, pending = _wait_first(pending, timeout=2.0)
                 for fut in finished_now:
                     run = futures[fut]
                     try:

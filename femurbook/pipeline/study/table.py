@@ -172,8 +172,11 @@ def provenance(scheduler=None, worker_cpus=None) -> dict:
 
     ``worker_cpus``: the CPU models of the workers (on a cluster they may differ from this machine's).
     """
-    import dask
-
+    try:
+        import dask
+        dask_version = dask.__version__
+    except ImportError:
+        dask_version = None
     root = Path(__file__).resolve().parents[3]
     try:
         commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
@@ -186,8 +189,8 @@ def provenance(scheduler=None, worker_cpus=None) -> dict:
 
     return {"date": _now(), "femurbook": __version__, "commit": commit, "package_modified": dirty,
             "cpu": cpu_model(), "worker_cpus": worker_cpus, "cores": os.cpu_count(), "machine": platform.machine(), "system": platform.system(),
-            "python": platform.python_version(), "numpy": np.__version__, "dask": dask.__version__,
-            "scheduler": scheduler or "LocalCluster", "solver": os.environ.get("FEMURBOOK_SOLVER", "default")}
+            "python": platform.python_version(), "numpy": np.__version__, "dask": dask_version,
+            "scheduler": scheduler or ("LocalCluster" if dask_version else "LocalPool"), "solver": os.environ.get("FEMURBOOK_SOLVER", "default")}
 
 
 def cpu_model() -> str:
