@@ -189,7 +189,7 @@ def test_licence_is_mit_as_pyproject_declares():
 
 def test_readme_counts_of_the_book_hold():
     text = README.read_text(encoding="utf-8")
-    chapters = sorted((ROOT / "book").glob("0[0-9]-*.md"))
+    chapters = sorted((ROOT / "book").glob("[0-8][0-9]-*.md"))  # the chapters, not the appendices (90-99)
     exercises = sum(p.read_text(encoding="utf-8").count(":::{admonition} Exercise") for p in chapters)
     solutions = sum(p.read_text(encoding="utf-8").count(":::{dropdown} Solution") for p in chapters)
     words = ("Zero One Two Three Four Five Six Seven Eight Nine Ten Eleven Twelve Thirteen Fourteen Fifteen"
