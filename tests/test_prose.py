@@ -77,3 +77,20 @@ def test_every_chapter_is_short_in_short_sentences(path):
     assert got.words <= MAX_WORDS, f"{path.name}: {got.words:,} words of prose, at most {MAX_WORDS:,}"
     assert got.median_sentence <= MAX_MEDIAN_SENTENCE, (
         f"{path.name}: median sentence {got.median_sentence:.1f} words, at most {MAX_MEDIAN_SENTENCE}")
+
+
+def test_reading_table_reads_each_chapter_at_the_stated_speeds(tmp_path):
+    """Two chapters written here: 240 prose words and 20 code lines, then 600 words and no code;
+    at 120-200 words and 10-20 code lines a minute they take 2.2-4.0 and 3.0-5.0 minutes."""
+    from femurbook.pipeline import prose
+
+    words = " ".join(["bone"] * 11 + ["grows."])               # a sentence of 12 words
+    code = "\n".join(f"x{i} = {i}" for i in range(20))
+    (tmp_path / "01-one.md").write_text(f"# 1. One\n\n{' '.join([words] * 20)}\n\n```{{code-cell}} ipython3\n"
+                                        f":tags: [remove-input]\n\n{code}\n```\n", encoding="utf-8")
+    (tmp_path / "02-two.md").write_text(f"# 2. Two\n\n{' '.join([words] * 50)}\n", encoding="utf-8")
+    # the heading counts as prose too: "1. One" is two words, "2. Two" two
+    table = prose.reading_table({"01": ("seconds", "three bars")}, book=tmp_path).splitlines()
+    assert table[2] == "| 1. One | 2–4 | seconds | three bars |"           # 242/200 + 20/20 = 2.2; 242/120 + 2 = 4.0
+    assert table[3] == "| 2. Two | 3–5 | see its introduction |  |"       # 602/200 = 3.0; 602/120 = 5.0
+    assert prose.code_lines(f"```{{code-cell}} ipython3\n---\ntags: [x]\n---\n{code}\n\n```\n") == 20

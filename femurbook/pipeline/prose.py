@@ -127,6 +127,48 @@ def count_file(path) -> Prose:
     return count(Path(path).read_text(encoding="utf-8"))
 
 
+_CODE_CELL = re.compile(r"^```\{code-cell\}[^\n]*\n(.*?)^```[ \t]*$", re.S | re.M)
+_TITLE = re.compile(r"^# (.+)$", re.M)
+#: Reading speeds: words of prose and lines of code a minute, (slow, fast).
+WORDS_PER_MINUTE = (120, 200)
+CODE_LINES_PER_MINUTE = (10, 20)
+
+
+def code_lines(text: str) -> int:
+    """The lines of code a reader meets in a chapter: the non-blank lines of its code cells
+    (without a cell's ``---`` options block or its ``:tags:`` line)."""
+    n = 0
+    for body in _CODE_CELL.findall(text):
+        body = re.sub(r"\A---\n.*?\n---\n", "", body, flags=re.S)
+        n += sum(1 for line in body.splitlines() if line.strip() and not _OPTION.match(line))
+    return n
+
+
+def reading_minutes(text: str) -> tuple[float, float]:
+    """(shortest, longest) minutes to read a chapter: its prose words (:func:`count`) at
+    :data:`WORDS_PER_MINUTE` plus its code lines at :data:`CODE_LINES_PER_MINUTE`."""
+    words, lines = count(text).words, code_lines(text)
+    return (words / WORDS_PER_MINUTE[1] + lines / CODE_LINES_PER_MINUTE[1],
+            words / WORDS_PER_MINUTE[0] + lines / CODE_LINES_PER_MINUTE[0])
+
+
+def reading_table(run_time: dict, book=None) -> str:
+    """A Markdown table of the book's chapters: title, reading time (minutes) and run time.
+
+    ``run_time`` {chapter number "04": (how long, why)}; ``book``: the chapters' folder
+    (default: the book beside the package)."""
+    from .book import BOOK, chapters
+
+    rows = ["| chapter | read (min) | run | why it takes that long |", "| --- | --- | --- | --- |"]
+    for path in chapters(BOOK if book is None else book):
+        text = path.read_text(encoding="utf-8")
+        low, high = reading_minutes(text)
+        title = _TITLE.search(text)
+        when, why = run_time.get(path.name[:2], ("see its introduction", ""))
+        rows.append(f"| {title.group(1) if title else path.stem} | {low:.0f}–{high:.0f} | {when} | {why} |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> int:
     paths = sys.argv[1:] if argv is None else argv
     for path in paths:
