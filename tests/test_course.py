@@ -151,9 +151,9 @@ def test_source_notebook_of_chapter_5_marks_its_exercises():
     nb = source_notebook(BOOK / "05-mechanostat.md")
     meta = [c.metadata.get("nbgrader", {}) for c in nb.cells]
     graded = {m["grade_id"]: m["points"] for m in meta if m.get("grade") and m.get("points")}
-    assert graded == {"ex5_1": 2, "ex5_2": 2}
+    assert graded == {"ex5_1": 2, "ex5_2": 2, "ex5_3": 2, "ex5_4": 2}
     answers = [c for c in nb.cells if "answer" in c.metadata.get("tags", [])]
-    assert len(answers) == 2 and "update_bar_radius([0.3], [3000e-6], PAPER)" in answers[0].source
+    assert len(answers) == 4 and "update_bar_radius([0.3], [3000e-6], PAPER)" in answers[0].source
 
 
 # --- both editions and the grading, through the command line -------------------------------------
@@ -354,3 +354,74 @@ def test_a_finished_run_ships_with_the_chapters_that_read_one(tmp_path):
     _ship_run(tmp_path / "course", ["06-femur", "01-bars"], run)
     assert (tmp_path / "course/release/06-femur" / RUN_FOLDER / "converged.npz").read_bytes() == b"arrays"
     assert not (tmp_path / "course/release/01-bars" / RUN_FOLDER).exists()
+
+
+# --- chapter 5: exercises 5.3 and 5.4 ------------------------------------------------------------
+
+def _hand_5_3():
+    """Solution 5.3 by hand: the exponent ½ lands on √(C/εt)'s section; the linear rule maps t to C/(εt t)."""
+    lim, C = PAPER.shell_thickness, 1e-3
+    t_star = lim.snap([np.sqrt(C / 1250e-6)])[0]
+    t1 = lim.snap([C / (1250e-6 * lim.snap([3.0])[0])])[0]
+    t2 = lim.snap([C / (1250e-6 * t1)])[0]
+    return dict(thickness_half=np.array([t_star, t_star]), linear_pair=np.array([t1, t2]))
+
+
+def test_5_3_hand_calculation_passes_and_an_unsnapped_thickness_is_named():
+    check("5.3", _hand_5_3())
+    ns = _hand_5_3()
+    ns["thickness_half"] = np.full(2, np.sqrt(1e-3 / 1250e-6))          # forgetting to snap
+    assert "not on a section" in _message("5.3", ns)
+    ns = _hand_5_3()
+    ns["linear_pair"] = np.array([1e-3 / (1250e-6 * 3.0), 3.0])          # the pair by hand, unsnapped
+    assert "not snapped" in _message("5.3", ns)
+    ns = _hand_5_3()
+    ns["linear_pair"] = ns["linear_pair"][::-1]
+    assert "smaller thickness first" in _message("5.3", ns)
+
+
+def _loop_5_4(structure, move_limit=None, p=PAPER):
+    """Section 5.4's loop written out (the factor clipped to [1/µ, µ]): the section of every state."""
+    lim, m = p.bar_radius, p.mechanostat
+    s = [lim.section_index(np.full(len(structure.bars), p.initial_bar_radius))]
+    for i in range(p.max_iterations + 1):
+        r = lim.size_of(s[-1])
+        structure.set_bar_area(np.pi * r**2)
+        e = np.abs(structure.solve().bar_strain)
+        if i > 0:
+            n0, n1 = np.sum(s[-2] >= 0), np.sum(s[-1] >= 0)
+            if np.mean(s[-1] == s[-2]) >= p.unchanged_fraction and abs(n1 - n0) / n0 < p.effective_change:
+                break
+        lazy = (e >= m.lazy_zone[0]) & (e <= m.lazy_zone[1])
+        factor = np.where(lazy, 1.0, e / m.target_strain)
+        if move_limit is not None:
+            factor = np.clip(factor, 1 / move_limit, move_limit)
+        new = lim.section_index(np.clip(r * np.sqrt(factor), lim.minimum, lim.maximum))
+        new[(s[-1] == 0) & (e < m.resorption_strain)] = -1
+        new[s[-1] == -1] = np.where(e[s[-1] == -1] > m.regeneration_strain, 0, -1)
+        s.append(new)
+    return np.array(s)
+
+
+def _hand_5_4(size=lambda r: np.pi * r**2):
+    from femurbook.pipeline.course.checks import trabecular_block
+
+    block, ns = trabecular_block(), {}
+    for rule, mu in (("paper", None), ("limited", 2.0)):
+        s = _loop_5_4(block, mu)
+        r = PAPER.bar_radius.size_of(s)
+        v = np.sum(np.where(s >= 0, size(r), 0.0) * block.bar_length, axis=1)
+        ns.update({f"volume_first_{rule}": v[1], f"volume_converged_{rule}": v[-1], f"iterations_{rule}": len(s) - 1})
+    return ns
+
+
+def test_5_4_the_loop_written_out_passes_and_a_radius_volume_is_named():
+    from femurbook.method.adaptation import adapt
+    from femurbook.pipeline.course.checks import move_limited_sections, trabecular_block
+
+    # the check's reference loop is the paper's rule without a move limit: adapt, section for section
+    assert np.array_equal(move_limited_sections(trabecular_block()),
+                          adapt(trabecular_block(), PAPER, progress=False).bar_sections)
+    check("5.4", _hand_5_4())
+    assert "its area πr² times its length" in _message("5.4", _hand_5_4(size=lambda r: r))     # Σ r·L
+    assert "`volume_first_paper` is not defined" in _message("5.4", {})

@@ -22,7 +22,7 @@ import numpy as np
 from ...errors import FemurbookError, MechanismError
 from ...fe.structure import Structure
 from ...method.adaptation import adapt
-from ...method.mechanostat import PAPER, Mechanostat, bar_area, update_bar_radius
+from ...method.mechanostat import PAPER, Mechanostat, bar_area, convergence, update_bar_radius
 from ...method.network import knn_bars
 
 #: relative tolerance on a number a correct method computes (round-off is ~1e-12)
@@ -388,4 +388,126 @@ def _ex_5_2(ns, values):
     if abs(bars - narrow.effective_bars) > 0.001 * narrow.total_bars:
         out.append("`effective_bars_narrow` is not the effective bars at convergence (res.effective_bars): "
                    "a removed bar (section −1) is not effective")
+    return out
+
+
+def bent_strip(t0, C=1e-3, E=18000.0, b=10.0) -> Structure:
+    """The free 40 × 10 mm strip of section 5.5 in pure bending: surface strain C/t² (C in mm²)."""
+    x, y = np.meshgrid(np.linspace(0, 40, 5), np.linspace(0, b, 2), indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    k = np.arange(len(pts)).reshape(5, 2)
+    tri = [[k[i, 0], k[i + 1, 0], k[i + 1, 1]] for i in range(4)] + [[k[i, 0], k[i + 1, 1], k[i, 1]] for i in range(4)]
+    st = Structure(pts)
+    st.add_shells(np.array(tri), t0, E=E, nu=0.3)
+    st.fix([k[0, 0]], "x y z")
+    st.fix([k[-1, 0]], "y z")
+    st.fix([k[0, 1]], "z")
+    M = C * E * b / 6
+    for end, sign in ((k[0], 1.0), (k[-1], -1.0)):
+        st.add_moment(end, np.tile([0.0, sign * M / len(end), 0.0], (len(end), 1)))
+    return st
+
+
+def _on_section(size, limits) -> bool:
+    size = np.atleast_1d(np.asarray(size, dtype=float))
+    return bool(np.allclose(limits.snap(size), size, rtol=RTOL, atol=0))
+
+
+@_exercise("5.3", 2, "thickness_half (mm, shape (2,): the strip's converged thickness with shell_exponent ½, "
+           "started at 0.2 and at 3 mm), linear_pair (mm, shape (2,): the two thicknesses the linear rule "
+           "alternates between from 3 mm, smaller first)", ("thickness_half", "linear_pair"))
+def _ex_5_3(ns, values):
+    half, pair = _array("thickness_half", ns["thickness_half"], (2,)), _array("linear_pair", ns["linear_pair"], (2,))
+    if not values:
+        return []
+    lim, out = PAPER.shell_thickness, []
+    ref_half = np.array([adapt(bent_strip(t0), PAPER.replace(shell_exponent=0.5), shell_thickness=t0,
+                               progress=False).shell_thickness[0] for t0 in (0.2, 3.0)])
+    lin = adapt(bent_strip(3.0), PAPER.replace(max_iterations=4), shell_thickness=3.0, progress=False)
+    ref_pair = np.sort(lim.size_of(lin.shell_sections[[1, 2], 0]))
+    t_star = np.sqrt(1e-3 / TARGET)
+    if _close(half, ref_half):
+        pass
+    elif not _on_section(half, lim) and np.all(np.abs(half - ref_half) <= lim.step):
+        out.append("`thickness_half` is √(C/εt) itself, not on a section: snap it to the nearest of the "
+                   "256 thickness sections (PAPER.shell_thickness.snap), as adapt does")
+    else:
+        out.append("`thickness_half` is not the converged thickness of the strip with shell_exponent = 0.5")
+    if _close(np.sort(pair), ref_pair):
+        if not _close(pair, ref_pair):
+            out.append("`linear_pair` is in the wrong order: the smaller thickness first")
+    elif _close(np.sort(pair), np.sort([3.0, 1e-3 / (TARGET * 3.0)]), rtol=0.05) and not _on_section(pair, lim):
+        out.append("`linear_pair` is the pair by hand, 3 mm and C/(εt·3 mm), not snapped: adapt snaps every "
+                   "thickness to a section, so read the pair from res.shell_sections after the first update")
+    else:
+        out.append("`linear_pair` is not the 2-cycle of the linear rule from 3 mm: run adapt with "
+                   "PAPER.replace(max_iterations=4) and read the thicknesses of updates 1 and 2")
+    return out
+
+
+def move_limited_sections(structure, move_limit=None, p=PAPER) -> np.ndarray:
+    """The paper's iteration on a bar structure with the area factor clipped to [1/µ, µ] (µ = ``move_limit``).
+
+    Returns the section index of every state (-1 = removed); ``move_limit=None`` is the paper's rule.
+    Built on :func:`update_bar_radius`: a clipped factor is a clipped strain, the removal and the
+    regrowth read the strain itself.
+    """
+    lim, m = p.bar_radius, p.mechanostat
+    sections = [lim.section_index(np.full(len(structure.bars), p.initial_bar_radius))]
+    for i in range(p.max_iterations + 1):
+        r = lim.size_of(sections[-1])
+        structure.set_bar_area(bar_area(r))
+        e = np.abs(structure.solve().bar_strain)
+        if i > 0:
+            c = convergence(lim.size_of(sections[-2]), r, params=p)
+            if c.converged:
+                break
+        if i == p.max_iterations:
+            break
+        e_limited = e if move_limit is None else np.where(
+            m.in_lazy_zone(e), e, m.target_strain * np.clip(e / m.target_strain, 1 / move_limit, move_limit))
+        new = lim.section_index(update_bar_radius(r, e_limited, p))
+        plain = lim.section_index(update_bar_radius(r, e, p))
+        # removal and regrowth read the strain itself, not the clipped one
+        gone = (sections[-1] == -1) | ((sections[-1] == 0) & (e < m.resorption_strain))
+        new[gone] = plain[gone]
+        sections.append(new)
+    return np.array(sections)
+
+
+def trabecular_volume(structure, sections, p=PAPER) -> np.ndarray:
+    """The volume (mm³) of the effective bars, Σ πr²L, of each state of ``sections``."""
+    r = p.bar_radius.size_of(sections)
+    return np.sum(np.where(sections >= 0, bar_area(r), 0.0) * structure.bar_length, axis=-1)
+
+
+@_exercise("5.4", 2, "volume_first_paper, volume_first_limited (mm³, the block's trabecular volume after the "
+           "first update, the paper's rule and the move limit µ = 2), volume_converged_paper, "
+           "volume_converged_limited (mm³, at convergence), iterations_paper, iterations_limited",
+           ("volume_first_paper", "volume_first_limited", "volume_converged_paper", "volume_converged_limited",
+            "iterations_paper", "iterations_limited"))
+def _ex_5_4(ns, values):
+    names = EXERCISES["5.4"].names
+    got = {n: _array(n, ns[n], ()) for n in names}
+    if not values:
+        return []
+    block, out = trabecular_block(), []
+    for rule, mu in (("paper", None), ("limited", 2.0)):
+        s = move_limited_sections(block, mu)
+        vol, r = trabecular_volume(block, s), PAPER.bar_radius.size_of(s)
+        radius_only = np.sum(np.where(s >= 0, r, 0.0) * block.bar_length, axis=-1)
+        for when, i in (("first", 1), ("converged", -1)):
+            name, v = f"volume_{when}_{rule}", got[f"volume_{when}_{rule}"]
+            # 0.1 %: a bar more or less at convergence (the test's latitude), round-off far below
+            if _close(v, vol[i], rtol=1e-3):
+                continue
+            if _close(v, radius_only[i], rtol=1e-3):
+                out.append(f"`{name}` sums r·L: a bar's volume is its area πr² times its length")
+            else:
+                out.append(f"`{name}` is not the trabecular volume Σ πr²L of the effective bars "
+                           f"{'after the first update' if i == 1 else 'at convergence'}")
+        n = got[f"iterations_{rule}"]
+        if abs(n - (len(s) - 1)) > 1:
+            out.append(f"`iterations_{rule}` is not the number of updates to convergence"
+                       + (": clip the area factor to [1/2, 2], not the radius" if mu else ""))
     return out
