@@ -425,3 +425,72 @@ def test_5_4_the_loop_written_out_passes_and_a_radius_volume_is_named():
     check("5.4", _hand_5_4())
     assert "its area πr² times its length" in _message("5.4", _hand_5_4(size=lambda r: r))     # Σ r·L
     assert "`volume_first_paper` is not defined" in _message("5.4", {})
+
+
+# --- chapter 3 ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("key, names", [("3.1", "volume_ratio"), ("3.2", "rate"), ("3.3", "volumes_lp"),
+                                        ("3.4", "volume_two_lp")])
+def test_chapter_3_blank_answer_is_named(key, names):
+    assert f"`{names}` is not defined" in _message(key, {})
+
+
+def test_3_1_the_measured_ratio_passes_and_the_prediction_is_named():
+    from femurbook import plane
+
+    ratio = plane.adapted_crane(target_strain=2500e-6)["volume"] / plane.adapted_crane()["volume"]
+    assert abs(ratio - 0.5) < 0.02                 # the fully stressed estimate A = |F|/(E εt), to 2 %
+    check("3.1", dict(volume_ratio=ratio))
+    assert "fully stressed prediction" in _message("3.1", dict(volume_ratio=0.5))
+    assert "upside down" in _message("3.1", dict(volume_ratio=1 / ratio))
+
+
+def test_3_2_the_fit_passes_and_a_fit_against_the_divisions_is_named():
+    from femurbook.plane import layout as lo
+
+    divs = np.array([4, 6, 8, 10])
+    excess = []
+    for div in divs:
+        nodes, fixed, load = lo.michell_problem(1.0, div, 1.0)
+        v = lo.optimise_layout(nodes, lo.all_pairs(nodes), fixed, load, sigma_t=1.0).volume
+        excess.append(v / (np.pi * 1.0 * 1.0 / 1.0) - 1)          # V_Michell = πPR/σ
+    rate = np.polyfit(np.log(1.0 / divs), np.log(excess), 1)[0]
+    assert 0.6 < rate < 1.6                                    # section 3.4: about first order
+    check("3.2", dict(rate=rate))
+    assert "wrong sign" in _message("3.2", dict(rate=np.polyfit(np.log(divs), np.log(excess), 1)[0]))
+
+
+def _fan_by_hand(angle_deg):
+    """The fan's minimum volume by hand, and the sum of its areas: a single load in the plane is carried by
+    two bars at most, so the optimum is the cheapest pair (its forces from a 2 × 2 equilibrium), P = σ = 1."""
+    from itertools import combinations
+
+    ends = np.array([[0.0, 1.0], [0.0, 0.0], [0.0, -1.0], [0.0, 2.0]]) - [1.0, 0.0]
+    length = np.linalg.norm(ends, axis=1)
+    a = np.radians(angle_deg)
+    f = np.array([-np.sin(a), -np.cos(a)])
+    best = (np.inf, None)
+    for i, j in combinations(range(4), 2):
+        n = np.column_stack([ends[i] / length[i], ends[j] / length[j]])     # tension pulls node 0 along n
+        if abs(np.linalg.det(n)) < 1e-12:
+            continue
+        q = np.linalg.solve(n, -f)                                          # n q + f = 0
+        volume = abs(q[0]) * length[i] + abs(q[1]) * length[j]
+        if volume < best[0] - 1e-12:
+            best = (volume, np.abs(q).sum())
+    return best
+
+
+def test_3_3_volumes_by_hand_pass_and_summed_areas_are_named():
+    from femurbook.pipeline.course.checks import FAN_ANGLES
+
+    v, sums = np.array([_fan_by_hand(a) for a in FAN_ANGLES]).T
+    assert np.isclose(v[0], 2.0) and np.isclose(v[4], 1.0)                # 2PL/σ, and the horizontal bar alone
+    check("3.3", dict(volumes_lp=v, volumes_fsd=v * (1 + 1e-8)))
+    assert "sums the areas" in _message("3.3", dict(volumes_lp=v, volumes_fsd=sums))   # a = |q|/σ without l
+
+
+def test_3_4_hand_volumes_pass_and_added_optima_are_named():
+    check("3.4", dict(volume_two_lp=2.0, volume_two_fsd=2.5))     # 2PL/σ and 2.5 PL/σ (Solution 3.4)
+    msg = _message("3.4", dict(volume_two_lp=2.0 + 1.0, volume_two_fsd=2.5))   # the two one-case optima added
+    assert "adds the two one-case optima" in msg

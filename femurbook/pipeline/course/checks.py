@@ -511,3 +511,181 @@ def _ex_5_4(ns, values):
             out.append(f"`iterations_{rule}` is not the number of updates to convergence"
                        + (": clip the area factor to [1/2, 2], not the radius" if mu else ""))
     return out
+
+
+# --- chapter 3: the crane, the ground structure and the LP -------------------------------------
+
+@_exercise("3.1", 2, "volume_ratio (the widget's crane adapted at 2500 µε over the one at 1250 µε: "
+           "V(2500 µε)/V(1250 µε), measured)", ("volume_ratio",))
+def _ex_3_1(ns, values):
+    from ...plane import adapted_crane
+
+    ratio = _array("volume_ratio", ns["volume_ratio"], ())
+    if not values:
+        return []
+    ref = adapted_crane(target_strain=2500e-6)["volume"] / adapted_crane()["volume"]
+    # 1e-4: two adapted volumes divided (each converged section for section); the fully stressed 0.5 is 1 % off
+    if _close(ratio, ref, rtol=1e-4):
+        return []
+    if _close(ratio, 0.5, rtol=1e-9):
+        return ["`volume_ratio` is the fully stressed prediction, ½: run plane.adapted_crane(target_strain=2500e-6) "
+                "and divide the two volumes"]
+    if _close(ratio, 1 / ref, rtol=1e-4):
+        return ["`volume_ratio` is upside down: V(2500 µε) over V(1250 µε), a number below 1"]
+    return ["`volume_ratio` is not V(2500 µε)/V(1250 µε) of plane.adapted_crane: d['volume'] of each design"]
+
+
+#: the grids of section 3.4's Michell half-wheel: spacings R/4 to R/10
+MICHELL_DIVISIONS = (4, 6, 8, 10)
+
+
+def michell_excess(divisions=MICHELL_DIVISIONS, R=1.0, P=1.0) -> np.ndarray:
+    """V/V_Michell − 1 of the ground-structure LP of the half-wheel at each grid spacing R/div."""
+    from ...plane import layout as lo
+
+    exact = lo.michell_half_wheel_volume(P, R, 1.0)
+    out = []
+    for div in divisions:
+        nodes, fixed, load = lo.michell_problem(R, div, P)
+        out.append(lo.optimise_layout(nodes, lo.all_pairs(nodes), fixed, load, sigma_t=1.0).volume / exact - 1)
+    return np.array(out)
+
+
+@_exercise("3.2", 2, "rate (the slope of ln(V/V_Michell − 1) fitted against ln(spacing), spacings R/4, R/6, "
+           "R/8, R/10)", ("rate",))
+def _ex_3_2(ns, values):
+    rate = _array("rate", ns["rate"], ())
+    if not values:
+        return []
+    excess, h = michell_excess(), 1.0 / np.array(MICHELL_DIVISIONS)
+    ref = np.polyfit(np.log(h), np.log(excess), 1)[0]
+    # 1e-3: the LP volumes are exact to the solver's ~1e-9, the excesses ~1e-2, the fit's slope far inside
+    if _close(rate, ref, rtol=1e-3):
+        return []
+    if _close(rate, -ref, rtol=1e-3):
+        return ["`rate` has the wrong sign: fit against the spacing R/div, not the number of divisions div "
+                "(the excess falls as the spacing falls, a positive slope)"]
+    if _close(rate, np.polyfit(np.log(h), np.log(excess + 1), 1)[0], rtol=1e-3):
+        return ["`rate` fits ln(V/V_Michell), not ln(V/V_Michell − 1): the excess over the optimum is what "
+                "falls like a power of the spacing"]
+    if _close(rate, np.polyfit(np.log(h[-2:]), np.log(excess[-2:]), 1)[0], rtol=1e-3):
+        return ["`rate` is the local slope of the two finest grids: fit all four, the local slopes scatter"]
+    return ["`rate` is not the fitted slope of ln(V/V_Michell − 1) against ln(R/div): np.polyfit(..., 1)[0]"]
+
+
+#: the four-bar fan of section 3.3: node 0, then the wall; P = σ = 1, E εt = σ
+FAN = dict(nodes=np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, -1.0], [0.0, 2.0]]),
+           bars=np.array([[0, 1], [0, 2], [0, 3], [0, 4]]), P=1.0, sigma=1.0, E=1000.0, target=1e-3)
+#: the load directions of exercise 3.3 (degrees from straight down, towards the wall)
+FAN_ANGLES = (0.0, 20.0, 45.0, 70.0, 90.0, 135.0, 160.0)
+
+
+def fan_load(angle_deg) -> np.ndarray:
+    """The fan's load P at ``angle_deg`` from straight down, turned towards the wall (N)."""
+    a = np.radians(angle_deg)
+    return FAN["P"] * np.array([-np.sin(a), -np.cos(a)])
+
+
+def fan_lp_volume(cases) -> float:
+    """The minimum volume of the fan's bars carrying each load case of ``cases`` in turn (one area per bar)."""
+    from scipy.optimize import linprog
+
+    from ...plane.layout import bar_geometry, equilibrium_matrix
+
+    x, b, sigma = FAN["nodes"], FAN["bars"], FAN["sigma"]
+    length, _ = bar_geometry(x, b)
+    B = equilibrium_matrix(x, b).toarray()[:2]            # node 0's two free directions
+    m, n = len(b), len(cases)
+    cost = np.r_[length, np.zeros(m * n)]                 # x = [a, q_1, ..., q_n]
+    A_eq, A_ub = np.zeros((2 * n, m * (1 + n))), []
+    for c in range(n):
+        A_eq[2 * c:2 * c + 2, m * (1 + c):m * (2 + c)] = B
+        for sign in (1.0, -1.0):                          # ±q_c − σ a ≤ 0
+            row = np.zeros((m, m * (1 + n)))
+            row[:, :m], row[:, m * (1 + c):m * (2 + c)] = -sigma * np.eye(m), sign * np.eye(m)
+            A_ub.append(row)
+    res = linprog(cost, A_ub=np.vstack(A_ub), b_ub=np.zeros(2 * n * m), A_eq=A_eq, b_eq=np.concatenate(cases),
+                  bounds=[(0, None)] * m + [(None, None)] * (m * n), method="highs")
+    return float(res.fun)
+
+
+def fan_fully_stressed(cases, updates=300, floor=1e-9) -> np.ndarray:
+    """The fan's bar areas after ``updates`` resizes by the envelope of |strain| over ``cases`` (mm²)."""
+    s = Structure(FAN["nodes"])
+    s.add_bars(FAN["bars"], area=1.0, E=FAN["E"])
+    s.fix([1, 2, 3, 4])
+    area = np.ones(len(FAN["bars"]))
+    for _ in range(updates):
+        s.set_bar_area(area)
+        envelope = np.zeros(len(area))
+        for f in cases:
+            s.clear_loads()
+            s.add_load([0], f)
+            envelope = np.maximum(envelope, np.abs(s.solve().bar_strain))
+        area = np.maximum(area * envelope / FAN["target"], floor)
+    return area
+
+
+def _fan_lengths():
+    return np.linalg.norm(FAN["nodes"][FAN["bars"][:, 1]] - FAN["nodes"][FAN["bars"][:, 0]], axis=1)
+
+
+@_exercise("3.3", 2, "volumes_lp, volumes_fsd (mm³, shape (7,): the fan's LP volume and its fully stressed "
+           "volume Σ l·a for the load at 0, 20, 45, 70, 90, 135 and 160° from straight down, towards the wall)",
+           ("volumes_lp", "volumes_fsd"))
+def _ex_3_3(ns, values):
+    n = len(FAN_ANGLES)
+    lp, fsd = _array("volumes_lp", ns["volumes_lp"], (n,)), _array("volumes_fsd", ns["volumes_fsd"], (n,))
+    if not values:
+        return []
+    ref_lp = np.array([fan_lp_volume([fan_load(a)]) for a in FAN_ANGLES])
+    areas = [fan_fully_stressed([fan_load(a)]) for a in FAN_ANGLES]
+    ref_fsd, no_length = np.array([a @ _fan_lengths() for a in areas]), np.array([a.sum() for a in areas])
+    out = []
+    for name, got, ref in (("volumes_lp", lp, ref_lp), ("volumes_fsd", fsd, ref_fsd)):
+        # 1e-6: the LP is exact to the solver, the floored loop's fixed point to far better than that
+        if _close(got, ref, rtol=1e-6):
+            continue
+        if _close(got, no_length, rtol=1e-6):      # the LP's areas are the fixed point's (the two agree)
+            out.append(f"`{name}` sums the areas: the volume is Σ l·a, each area times its bar's length")
+        else:
+            out.append(f"`{name}` is not the {'LP' if name == 'volumes_lp' else 'fully stressed'} volume for the "
+                       "seven directions: the load P(−sin α, −cos α) at node 0"
+                       + ("" if name == "volumes_lp" else ", 300 updates, the areas floored at 1e-9"))
+    return out
+
+
+@_exercise("3.4", 2, "volume_two_lp (mm³, the two-case LP's minimum volume), volume_two_fsd (mm³, the envelope "
+           "fully stressed design's volume Σ l·a), for P down and P towards the wall at different times",
+           ("volume_two_lp", "volume_two_fsd"))
+def _ex_3_4(ns, values):
+    lp, fsd = _array("volume_two_lp", ns["volume_two_lp"], ()), _array("volume_two_fsd", ns["volume_two_fsd"], ())
+    if not values:
+        return []
+    down, push = fan_load(0.0), fan_load(90.0)
+    out, lengths = [], _fan_lengths()
+    ref_lp = fan_lp_volume([down, push])
+    if _close(lp, ref_lp, rtol=1e-6):
+        pass
+    elif _close(lp, fan_lp_volume([down]) + fan_lp_volume([push]), rtol=1e-6):
+        out.append("`volume_two_lp` adds the two one-case optima: in the two-case LP one area serves both "
+                   "cases (−σa ≤ q_c ≤ σa for each c), so a bar used by both is paid for once")
+    elif _close(lp, fan_lp_volume([down + push]), rtol=1e-6):
+        out.append("`volume_two_lp` applies both loads at once: they act at different times, one equilibrium "
+                   "Bq_c = f_c per case")
+    else:
+        out.append("`volume_two_lp` is not the two-case LP's minimum: areas a and forces q_1, q_2, "
+                   "minimise Σ l·a")
+    ref_fsd = fan_fully_stressed([down, push]) @ lengths
+    if _close(fsd, ref_fsd, rtol=1e-6):
+        pass
+    elif _close(fsd, fan_fully_stressed([down + push]) @ lengths, rtol=1e-6):
+        out.append("`volume_two_fsd` applies both loads at once: clear_loads() before each case and resize "
+                   "each bar by the larger of its two strains")
+    elif _close(fsd, ref_lp, rtol=1e-6):
+        out.append("`volume_two_fsd` is the LP's volume: run the envelope loop, its fixed point keeps the "
+                   "horizontal bar and is heavier")
+    else:
+        out.append("`volume_two_fsd` is not the envelope design's Σ l·a: each bar resized by the larger "
+                   "|strain| of its two cases, 300 updates, areas floored at 1e-9")
+    return out
