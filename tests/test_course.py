@@ -494,3 +494,62 @@ def test_3_4_hand_volumes_pass_and_added_optima_are_named():
     check("3.4", dict(volume_two_lp=2.0, volume_two_fsd=2.5))     # 2PL/σ and 2.5 PL/σ (Solution 3.4)
     msg = _message("3.4", dict(volume_two_lp=2.0 + 1.0, volume_two_fsd=2.5))   # the two one-case optima added
     assert "adds the two one-case optima" in msg
+
+
+# --- chapter 2 ----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("key, name", [("2.1", "strain_thin"), ("2.2", "triangles_cst"), ("2.3", "cst_k"),
+                                       ("2.4", "path_linear")])
+def test_chapter_2_blank_answer_is_named(key, name):
+    assert f"`{name}` is not defined" in _message(key, {})
+
+
+def test_2_1_beam_theory_passes_and_membrane_scaling_and_microstrain_are_named():
+    face = 6 * 2.0 / (1000.0 * 0.25**2)              # 6m/(Et²): the face strain of a bent strip
+    right = dict(strain_thin=face, ratio_bending=4.0, ratio_membrane=2.0)
+    check("2.1", right)
+    assert "with the square of t" in _message("2.1", dict(right, ratio_bending=2.0))
+    assert "is in µε" in _message("2.1", dict(right, strain_thin=face * 1e6))
+
+
+def test_2_2_the_doubling_passes_and_counting_cells_is_named():
+    from femurbook.fe import benchmark_models
+
+    errors = []
+    for k in range(8):
+        n, ny = 6 * 2**k, 2**k
+        errors.append(abs(benchmark_models.straight_cantilever("in-plane", "cst", n=n, ny=ny)[2] / 0.1081 - 1))
+        if errors[-1] < 0.05:
+            break
+    ratio = errors[-2] / errors[-1]
+    assert 3.0 < ratio < 4.5                          # an h² element: 4 per halving, asymptotically
+    check("2.2", dict(triangles_cst=2 * n * ny, error_ratio_cst=ratio))
+    assert "counts the cells" in _message("2.2", dict(triangles_cst=n * ny, error_ratio_cst=ratio))
+
+
+def _textbook_cst(xy, t, E, nu, over_2a=True):
+    (x1, y1), (x2, y2), (x3, y3) = xy
+    area = 0.5 * ((x2 - x1) * (y3 - y1) - (x3 - x1) * (y2 - y1))
+    B = np.array([[y2 - y3, 0, y3 - y1, 0, y1 - y2, 0], [0, x3 - x2, 0, x1 - x3, 0, x2 - x1],
+                  [x3 - x2, y2 - y3, x1 - x3, y3 - y1, x2 - x1, y1 - y2]]) / (2 * area if over_2a else 1.0)
+    D = E / (1 - nu**2) * np.array([[1, nu, 0], [nu, 1, 0], [0, 0, (1 - nu) / 2]])
+    return t * area * B.T @ D @ B
+
+
+def test_2_3_the_textbook_cst_passes_and_a_b_not_divided_by_2a_is_named():
+    check("2.3", dict(cst_k=_textbook_cst))
+    msg = _message("2.3", dict(cst_k=lambda xy, t, E, nu: _textbook_cst(xy, t, E, nu, over_2a=False)))
+    assert "divided by 2A" in msg
+    assert "should be a function" in _message("2.3", dict(cst_k=np.eye(6)))
+
+
+def test_2_4_the_two_cycle_by_hand_passes_and_the_rules_swapped_and_microstrain_are_named():
+    c = 6 * 2.0 / 18000.0                              # ε = c/t²
+    t_star = np.sqrt(c / 1250e-6)
+    linear = np.array([0.5, t_star**2 / 0.5] * 2 + [0.5])
+    sqrt_rule = np.array([0.5] + [t_star] * 4)
+    check("2.4", dict(path_linear=linear, path_sqrt=sqrt_rule))
+    assert "follows the square-root rule" in _message("2.4", dict(path_linear=sqrt_rule, path_sqrt=sqrt_rule))
+    micro = linear.copy()
+    micro[1] = 0.5 * (c / 0.5**2 * 1e6) / 1250e-6       # ε in µε over εt as a strain
+    assert "not ε in µε" in _message("2.4", dict(path_linear=micro, path_sqrt=sqrt_rule))

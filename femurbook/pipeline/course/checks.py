@@ -689,3 +689,176 @@ def _ex_3_4(ns, values):
         out.append("`volume_two_fsd` is not the envelope design's Σ l·a: each bar resized by the larger "
                    "|strain| of its two cases, 300 updates, areas floored at 1e-9")
     return out
+
+
+# --- chapter 2: the shells ------------------------------------------------------------------------
+
+def end_loaded_strip(t, E=1000.0, m=2.0, load="moment") -> np.ndarray:
+    """The stimulus (strain) of the strip of section 2.6 (10 × 1 mm, 5 facets, thickness t mm) under an
+    end moment m (N·mm per mm of width) or, ``load="force"``, an end force of m N per mm of width."""
+    from ...fe import benchmark_models
+
+    nodes, conn = benchmark_models.rectangle_mesh(10.0, 1.0, 5, 1)
+    nodes[:, 1] -= 0.5
+    s = Structure(nodes)
+    s.add_shells(conn, t, E=E, nu=0.3)
+    root, tip = np.flatnonzero(nodes[:, 0] == 0), np.flatnonzero(np.isclose(nodes[:, 0], 10.0))
+    s.fix(root, "x z ry rz")
+    s.fix(root[:1], "y")
+    if load == "moment":
+        s.add_moment(tip, [0.0, m / 2, 0.0])
+    else:
+        s.add_load(tip, [m / 2, 0.0, 0.0])
+    return s.solve().shell_strain
+
+
+@_exercise("2.1", 2, "strain_thin (strain, the stimulus of a facet of the 0.25 mm strip under the moment), "
+           "ratio_bending, ratio_membrane (the stimulus at 0.25 mm over the one at 0.5 mm, bent by the moment "
+           "and stretched by the force)", ("strain_thin", "ratio_bending", "ratio_membrane"))
+def _ex_2_1(ns, values):
+    thin = _array("strain_thin", ns["strain_thin"], ())
+    bend, membrane = _array("ratio_bending", ns["ratio_bending"], ()), _array("ratio_membrane", ns["ratio_membrane"], ())
+    if not values:
+        return []
+    out = []
+    e_thin = end_loaded_strip(0.25)[0]
+    ref_bend = e_thin / end_loaded_strip(0.5)[0]
+    ref_membrane = end_loaded_strip(0.25, load="force")[0] / end_loaded_strip(0.5, load="force")[0]
+    if _close(thin, e_thin):
+        pass
+    elif _close(thin, e_thin * 1e6):
+        out.append("`strain_thin` is in µε: give the strain itself (r.shell_strain), not a million times it")
+    elif _close(thin, -e_thin):
+        out.append("`strain_thin` has a sign: the stimulus is the largest |principal strain|, positive")
+    else:
+        out.append("`strain_thin` is not the 0.25 mm strip's stimulus r.shell_strain[0] under the end moment")
+    for name, got, ref, other in (("ratio_bending", bend, ref_bend, ref_membrane),
+                                  ("ratio_membrane", membrane, ref_membrane, ref_bend)):
+        if _close(got, ref):
+            continue
+        if _close(got, other):
+            out.append(f"`{name}` is the {'membrane' if name == 'ratio_bending' else 'bending'} ratio: a face "
+                       "strain in bending is 6m/(Et²), with the square of t; a membrane strain N/(Etb) has t once")
+        elif _close(got, 1 / ref):
+            out.append(f"`{name}` is upside down: the thin strip's stimulus over the thick one's, above 1")
+        else:
+            out.append(f"`{name}` is not the ratio of the two stimuli")
+    return out
+
+
+def cst_errors(limit=0.05, target=0.1081, max_doublings=8):
+    """The CST's relative errors on the in-plane cantilever, meshes 6 × 1 doubled until within ``limit``.
+
+    Returns (errors, (n, ny)) of the doublings run, the last mesh the first within ``limit``.
+    """
+    from ...fe import benchmark_models
+
+    errors = []
+    for k in range(max_doublings):
+        n, ny = 6 * 2**k, 2**k
+        errors.append(abs(benchmark_models.straight_cantilever("in-plane", "cst", n=n, ny=ny)[2] / target - 1))
+        if errors[-1] < limit:
+            return np.array(errors), (n, ny)
+    raise FemurbookError(f"the CST did not come within {limit:.0%} of {target} in {max_doublings} doublings")
+
+
+@_exercise("2.2", 2, "triangles_cst (the triangles of the first doubled mesh whose CST tip deflection is within "
+           "5 % of 0.1081), error_ratio_cst (the error of the mesh before it over its own: the fall per halving "
+           "of h)", ("triangles_cst", "error_ratio_cst"))
+def _ex_2_2(ns, values):
+    tri, ratio = _array("triangles_cst", ns["triangles_cst"], ()), _array("error_ratio_cst", ns["error_ratio_cst"], ())
+    if not values:
+        return []
+    errors, (n, ny) = cst_errors()
+    out = []
+    if tri == 2 * n * ny:
+        pass
+    elif tri == n * ny:
+        out.append("`triangles_cst` counts the cells: each of the n × ny cells is two triangles")
+    elif tri in (2 * n * ny // 4, n * ny // 4):
+        out.append("`triangles_cst` stops one doubling early: the error must be below 5 %")
+    else:
+        out.append("`triangles_cst` is not the triangle count of the first mesh within 5 %: double n and ny "
+                   "together from 6 × 1, and count 2·n·ny")
+    ref = errors[-2] / errors[-1]
+    if _close(ratio, ref):
+        pass
+    elif _close(ratio, 1 / ref):
+        out.append("`error_ratio_cst` is upside down: the coarser mesh's error over the finer one's, near 4")
+    else:
+        out.append("`error_ratio_cst` is not the ratio of the last two errors |v/0.1081 − 1|")
+    return out
+
+
+@_exercise("2.3", 2, "cst_k(xy, t, E, nu) (a function: the 6 × 6 plane-stress membrane stiffness, N/mm, of the "
+           "triangle with corners xy, shape (3, 2) in mm)", ("cst_k",))
+def _ex_2_3(ns, values):
+    from ...fe import shells
+
+    cst_k = ns["cst_k"]
+    if not callable(cst_k):
+        return ["`cst_k` should be a function cst_k(xy, t, E, nu)"]
+    rng = np.random.default_rng(23)
+    out = []
+    for t in (1.0, 0.4, 2.5):
+        xy = rng.normal(size=(3, 2)) * 5
+        (x1, y1), (x2, y2), (x3, y3) = xy
+        area = 0.5 * ((x2 - x1) * (y3 - y1) - (x3 - x1) * (y2 - y1))
+        if area < 0:                                            # corners anticlockwise, as the shells number them
+            xy, area = xy[[0, 2, 1]], -area
+        try:
+            k = _array("cst_k(xy, t, E, nu)", cst_k(xy.copy(), t, 18000.0, 0.3), (6, 6))
+        except AnswerError as err:
+            return [str(err)]
+        except Exception as exc:
+            return [f"`cst_k` raised {type(exc).__name__}: {exc}"]
+        if not values:
+            return []
+        ref = shells.cst_membrane(xy, t=t, E=18000.0, nu=0.3)
+        if _close(k, ref):
+            continue
+        if _close(k, ref * 4 * area**2):
+            out.append("`cst_k` is (2A)² too large: the entries of B are the side projections divided by 2A")
+        elif _close(k, ref / t):
+            out.append("`cst_k` leaves out the thickness: K = t·A·BᵀDB")
+        elif _close(k, ref / area):
+            out.append("`cst_k` leaves out the area: K = t·A·BᵀDB")
+        else:
+            out.append("`cst_k` is not the CST's stiffness t·A·BᵀDB with the plane-stress D = E/(1−ν²)[[1, ν, 0], "
+                       "[ν, 1, 0], [0, 0, (1−ν)/2]]")
+        break
+    return out
+
+
+@_exercise("2.4", 2, "path_linear, path_sqrt (mm, shape (5,): the strip's thickness at the start, 0.5 mm, and "
+           "after each of four updates, by the linear rule and by the square-root rule, unsnapped)",
+           ("path_linear", "path_sqrt"))
+def _ex_2_4(ns, values):
+    lin, sq = _array("path_linear", ns["path_linear"], (5,)), _array("path_sqrt", ns["path_sqrt"], (5,))
+    if not values:
+        return []
+
+    def path(exponent, snap=False):
+        t, out = 0.5, [0.5]
+        for _ in range(4):
+            t = t * (end_loaded_strip(t, E=18000.0)[0] / TARGET) ** exponent
+            t = PAPER.shell_thickness.snap([t])[0] if snap else t
+            out.append(t)
+        return np.array(out)
+
+    out, e0 = [], end_loaded_strip(0.5, E=18000.0)[0]
+    for name, got, p in (("path_linear", lin, 1.0), ("path_sqrt", sq, 0.5)):
+        ref = path(p)
+        if _close(got, ref):
+            continue
+        if _close(got, path(1.5 - p)):
+            out.append(f"`{name}` follows the {'square-root' if p == 1 else 'linear'} rule: the linear rule is "
+                       "t·ε/εt, the square-root rule t·(ε/εt)^½")
+        elif _close(got[1], 0.5 * (e0 * 1e6 / TARGET) ** p):
+            out.append(f"`{name}` grew by a million: ε/εt with both strains as strains (1250e-6), not ε in µε")
+        elif _close(got[1:], path(p, snap=True)[1:], rtol=1e-9) and not _close(got, ref):
+            out.append(f"`{name}` is snapped to sections: this exercise applies the rule by hand, unsnapped")
+        else:
+            out.append(f"`{name}` is not the thickness path t(i+1) = t(i)(ε(i)/εt)^p from 0.5 mm, E = 18,000 MPa, "
+                       "m = 2 N·mm/mm")
+    return out
