@@ -553,3 +553,53 @@ def test_2_4_the_two_cycle_by_hand_passes_and_the_rules_swapped_and_microstrain_
     micro = linear.copy()
     micro[1] = 0.5 * (c / 0.5**2 * 1e6) / 1250e-6       # ε in µε over εt as a strain
     assert "not ε in µε" in _message("2.4", dict(path_linear=micro, path_sqrt=sqrt_rule))
+
+
+# --- chapter 4 (on the toy femur's nodes: only the counting is exercised) --------------------------
+
+def _toy_model():
+    from types import SimpleNamespace
+
+    from _toy_femur import ToyFemur
+
+    toy = ToyFemur()
+    surface = np.unique(toy.shells)
+    return SimpleNamespace(nodes=toy.nodes, bars=toy.bars, surface_nodes=surface,
+                           load_groups={"joint_contact": surface[-7:]})
+
+
+@pytest.mark.parametrize("key, name", [("4.1", "bars_predicted"), ("4.2", "bars_8"), ("4.3", "bars_lost")])
+def test_chapter_4_blank_answer_is_named(key, name):
+    assert f"`{name}` is not defined" in _message(key, dict(model=_toy_model()))
+
+
+def test_4_1_half_the_connectivity_sum_passes_and_forgetting_the_two_ends_is_named():
+    model = _toy_model()
+    ends = np.bincount(model.bars.ravel(), minlength=len(model.nodes))    # each node's bars, counted by hand
+    check("4.1", dict(model=model, bars_predicted=len(model.nodes) * ends.mean() / 2))
+    assert "two ends" in _message("4.1", dict(model=model, bars_predicted=len(model.nodes) * ends.mean()))
+    assert "not the chapter's femur model" in _message("4.1", dict(bars_predicted=1.0))
+
+
+def test_4_2_the_8_neighbour_network_passes_and_the_picks_are_named():
+    from femurbook.method.network import knn_bars
+
+    model = _toy_model()
+    bars8 = knn_bars(model.nodes, 8)
+    ends = np.bincount(bars8.ravel(), minlength=len(model.nodes))
+    assert ends.min() >= 8 and 4 * len(model.nodes) <= len(bars8) <= 8 * len(model.nodes)   # mutual picks once
+    check("4.2", dict(model=model, bars_8=len(bars8), min_connectivity_8=ends.min()))
+    assert "the picks" in _message("4.2", dict(model=model, bars_8=8 * len(model.nodes),
+                                               min_connectivity_8=ends.min()))
+
+
+def test_4_3_the_internal_network_passes_and_dropping_surface_bars_is_named():
+    from femurbook.method.network import knn_bars
+
+    model = _toy_model()
+    interior = np.setdiff1d(np.arange(len(model.nodes)), model.surface_nodes)
+    internal = interior[knn_bars(model.nodes[interior], 16)]
+    check("4.3", dict(model=model, bars_lost=len(model.bars) - len(internal), joint_nodes_with_bar=0))
+    touching = np.sum(np.any(np.isin(model.bars, model.surface_nodes), axis=1))
+    msg = _message("4.3", dict(model=model, bars_lost=touching, joint_nodes_with_bar=7))
+    assert "not the old one with surface bars dropped" in msg and "joint force acts on surface nodes" in msg

@@ -862,3 +862,93 @@ def _ex_2_4(ns, values):
             out.append(f"`{name}` is not the thickness path t(i+1) = t(i)(ε(i)/εt)^p from 0.5 mm, E = 18,000 MPa, "
                        "m = 2 N·mm/mm")
     return out
+
+
+# --- chapter 4: the femur model -------------------------------------------------------------------
+
+def _model(key, ns):
+    """The chapter's femur model (``model``, from femur.build_model()) the answer is about."""
+    model = ns.get("model")
+    if model is None or not hasattr(model, "bars") or not hasattr(model, "nodes"):
+        raise AnswerError(f"Exercise {key}: `model` is not the chapter's femur model: run the chapter from the top "
+                          "(model = femur.build_model()) before the exercise")
+    return model
+
+
+@_exercise("4.1", 2, "bars_predicted (the number of bars predicted from the node count and the mean "
+           "connectivity alone)", ("bars_predicted",))
+def _ex_4_1(ns, values):
+    got = _array("bars_predicted", ns["bars_predicted"], ())
+    if not values:
+        return []
+    from ...method.network import connectivity
+
+    model = _model("4.1", ns)
+    m = len(model.bars)
+    n_c = len(model.nodes) * connectivity(model.bars, len(model.nodes)).mean()
+    if abs(got - m) < 0.5:          # the prediction n·c̄/2 is exact up to the round-off of the mean
+        return []
+    if abs(got - n_c) < 1:
+        return ["`bars_predicted` is n·c̄: every bar has two ends, so it is counted at both nodes; halve it"]
+    if abs(got - len(model.nodes) * 16) < 1:
+        return ["`bars_predicted` is n·k, the picks: a pair of nodes that pick each other is one bar, and the "
+                "mean connectivity counts it so; use n·c̄/2"]
+    return ["`bars_predicted` is not n·c̄/2 of the model's nodes and mean connectivity"]
+
+
+@_exercise("4.2", 2, "bars_8 (the bars of the 8-nearest-neighbour network of the model's nodes), "
+           "min_connectivity_8 (its smallest connectivity)", ("bars_8", "min_connectivity_8"))
+def _ex_4_2(ns, values):
+    got, low = _array("bars_8", ns["bars_8"], ()), _array("min_connectivity_8", ns["min_connectivity_8"], ())
+    if not values:
+        return []
+    from ...method.network import connectivity
+
+    model = _model("4.2", ns)
+    bars8 = knn_bars(model.nodes, 8)
+    out = []
+    if got == len(bars8):
+        pass
+    elif got == 8 * len(model.nodes):
+        out.append("`bars_8` is n·8, the picks: a pair of nodes that pick each other is one bar")
+    elif abs(got - len(model.bars) / 2) < 1:
+        out.append("`bars_8` is half the 16-neighbour count: the share of mutual picks changes with k, "
+                   "build the network with knn_bars(model.nodes, 8) and count")
+    else:
+        out.append("`bars_8` is not len(knn_bars(model.nodes, 8))")
+    if low != connectivity(bars8, len(model.nodes)).min():
+        out.append("`min_connectivity_8` is not the smallest connectivity of the 8-neighbour network: every "
+                   "node keeps at least the 8 it picked")
+    return out
+
+
+@_exercise("4.3", 2, "bars_lost (how many fewer bars the network of the internal nodes has than the model), "
+           "joint_nodes_with_bar (the joint-contact nodes that keep a trabecular bar)",
+           ("bars_lost", "joint_nodes_with_bar"))
+def _ex_4_3(ns, values):
+    lost, kept = _array("bars_lost", ns["bars_lost"], ()), _array("joint_nodes_with_bar", ns["joint_nodes_with_bar"], ())
+    if not values:
+        return []
+    model = _model("4.3", ns)
+    interior = np.setdiff1d(np.arange(len(model.nodes)), model.surface_nodes)
+    internal = interior[knn_bars(model.nodes[interior], 16)]
+    jcf = model.load_groups["joint_contact"]
+    out = []
+    ref_lost = len(model.bars) - len(internal)
+    if lost == ref_lost:
+        pass
+    elif lost == len(internal):
+        out.append("`bars_lost` is the count of the internal network itself: give how many fewer bars it has")
+    elif lost == -ref_lost:
+        out.append("`bars_lost` has the wrong sign: the model loses bars, a positive number")
+    else:
+        dropped = np.sum(np.any(np.isin(model.bars, model.surface_nodes), axis=1))
+        out.append("`bars_lost` counts the model's bars that touch the surface"
+                   if lost == dropped else "`bars_lost` is not the difference in bar count")
+        if lost == dropped:
+            out[-1] += (": the internal nodes pick their 16 nearest neighbours among themselves, a new network "
+                        "(knn_bars(model.nodes[interior], 16)), not the old one with surface bars dropped")
+    if kept != np.isin(jcf, internal.ravel()).sum():
+        out.append("`joint_nodes_with_bar` is not the count of model.load_groups['joint_contact'] nodes in the "
+                   "internal network: the joint force acts on surface nodes")
+    return out
