@@ -603,3 +603,161 @@ def test_4_3_the_internal_network_passes_and_dropping_surface_bars_is_named():
     touching = np.sum(np.any(np.isin(model.bars, model.surface_nodes), axis=1))
     msg = _message("4.3", dict(model=model, bars_lost=touching, joint_nodes_with_bar=7))
     assert "not the old one with surface bars dropped" in msg and "joint force acts on surface nodes" in msg
+
+
+# --- chapter 0 ----------------------------------------------------------------------------------
+
+def test_0_1_the_definition_passes_and_one_strut_per_cell_and_radius_scaling_are_named():
+    s = 4.5
+    r = s * np.sqrt(0.534 / (3 * np.pi))               # BV/TV = 3πr²/s²
+    assert abs(r - 1.07) < 0.01                        # Solution 0.1's "about 1.07 mm"
+    check("0.1", dict(r_needed=r))
+    assert "three struts" in _message("0.1", dict(r_needed=s * np.sqrt(0.534 / np.pi)))
+    assert "take the square root" in _message("0.1", dict(r_needed=s * s * 0.534 / (3 * np.pi)))
+    assert "`r_needed` is not defined" in _message("0.1", {})
+
+
+def _hand_0_2():
+    return np.array([_section(_section(0.5) * np.sqrt(2000 / 1250)), _section(0.5), 0.001])
+
+
+def test_0_2_the_rule_by_hand_passes_and_its_mistakes_are_named():
+    check("0.2", dict(radii_next=_hand_0_2()))
+    area_like = _hand_0_2()
+    area_like[0] = _section(_section(0.5) * 2000 / 1250)          # the radius scaled like the area
+    assert "as the area does" in _message("0.2", dict(radii_next=area_like))
+    unsnapped = _hand_0_2()
+    unsnapped[0] = _section(0.5) * np.sqrt(2000 / 1250)
+    assert "not on a section" in _message("0.2", dict(radii_next=unsnapped))
+    kept = _hand_0_2()
+    kept[2] = 0.1                                                  # the dead-zone bar left at the minimum
+    assert "is removed" in _message("0.2", dict(radii_next=kept))
+    assert "not 2000 (µε)" in _message("0.2", dict(radii_next=np.full(3, 2.0)))
+    assert "`radii_next` is not defined" in _message("0.2", {})
+
+
+# --- chapter 6 (on the block of section 5.3, adapted: the checks read any converged result) ---------
+
+@pytest.fixture(scope="module")
+def block_run():
+    from femurbook.method.adaptation import adapt
+    from femurbook.pipeline.course.checks import trabecular_block
+
+    block = trabecular_block()
+    result = adapt(block, PAPER, progress=False)
+    lm = {"head_centre": np.array([8.0, 8.0, 28.0]), "head_radius": 8.0}
+    return dict(result=result, nodes=block.nodes, bars=block.bars, lm=lm)
+
+
+@pytest.mark.parametrize("key, name", [("6.1", "volume_share_at_min"), ("6.2", "removed_300"),
+                                       ("6.3", "angle_shuffled"), ("6.4", "sections_compression"),
+                                       ("6.5", "mean_crossing")])
+def test_chapter_6_blank_answer_is_named(block_run, key, name):
+    assert f"`{name}` is not defined" in _message(key, dict(block_run))
+
+
+def test_6_1_the_volume_share_passes_and_the_bar_share_is_named(block_run):
+    r = block_run["result"]
+    sec, v = r.bar_sections[-1], np.pi * r.bar_radius**2 * r.bar_length
+    eff, at_min = sec >= 0, sec == 0
+    share = v[at_min].sum() / v[eff].sum()             # by hand: the minimum-radius bars' Σ πr²L over all effective
+    check("6.1", dict(block_run, volume_share_at_min=share))
+    assert "share of the bars" in _message("6.1", dict(block_run, volume_share_at_min=at_min.sum() / eff.sum()))
+    radius_weighted = (r.bar_radius * r.bar_length)[at_min].sum() / (r.bar_radius * r.bar_length)[eff].sum()
+    assert "not its radius" in _message("6.1", dict(block_run, volume_share_at_min=radius_weighted))
+
+
+def test_6_2_the_predicted_bars_pass_and_counting_removed_bars_is_named(block_run):
+    r = block_run["result"]
+    sec, e = r.bar_sections[-1], np.abs(r.bar_strain)
+    predicted = int(np.sum((sec == 0) & (e < 300e-6)))            # Solution 6.2: at the minimum, below 300 µε
+    check("6.2", dict(block_run, removed_300=predicted))
+    stay_removed = int(np.sum((sec == -1) & (e <= PAPER.mechanostat.regeneration_strain)))
+    assert "already removed" in _message("6.2", dict(block_run, removed_300=predicted + stay_removed))
+
+
+def test_6_3_the_shuffled_head_passes_and_the_unshuffled_angle_is_named(block_run):
+    from femurbook.femur import TABLE1
+    from femurbook.results.anatomy import bar_groups_null
+
+    r, nodes, bars, lm = (block_run[k] for k in ("result", "nodes", "bars", "lm"))
+    mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
+    in_head = np.linalg.norm(mids - lm["head_centre"], axis=1) < lm["head_radius"]
+    idx = np.flatnonzero(in_head)
+    perm = idx[np.random.default_rng(1).permutation(idx.size)]
+    v = np.where(r.bar_sections[-1] != -1, np.pi * r.bar_radius**2 * r.bar_length, 0.0)
+    e = r.bar_strain.copy()
+    v_s, e_s = v.copy(), e.copy()
+    v_s[idx], e_s[idx] = v[perm], e[perm]
+    gs = bar_groups_null(nodes, bars, v_s / r.bar_length, e_s, region=in_head, reference=TABLE1["joint_contact"],
+                         shuffles=20)
+    right = dict(block_run, angle_shuffled=gs["observed"]["compression"]["mean_angle_deg"],
+                 null_min_shuffled=gs["null_angles_deg"]["compression"].min())
+    check("6.3", right)
+    own = bar_groups_null(nodes, bars, v / r.bar_length, e, region=in_head, reference=TABLE1["joint_contact"],
+                          shuffles=1)["observed"]["compression"]["mean_angle_deg"]
+    assert "own angle" in _message("6.3", dict(right, angle_shuffled=own))
+
+
+def test_6_4_the_masks_pass_and_the_sign_of_compression_is_named(block_run):
+    from femurbook.method.mechanostat import NEAR_ZERO
+
+    r = block_run["result"]
+    s, e = r.bar_sections[-1], r.bar_strain
+    comp, tens = np.where(e <= 0, s, NEAR_ZERO), np.where(e > 0, s, NEAR_ZERO)
+    check("6.4", dict(block_run, sections_compression=comp, sections_tension=tens))
+    assert "swapped" in _message("6.4", dict(block_run, sections_compression=tens, sections_tension=comp))
+
+
+def test_6_5_the_weighted_mean_passes_and_the_plain_mean_is_named(block_run):
+    from femurbook.pipeline.course.checks import crossing_angles
+
+    r, nodes, bars = (block_run[k] for k in ("result", "nodes", "bars"))
+    keep = r.bar_sections[-1] > 0                      # the block lies above z = −60 mm
+    v = (np.pi * r.bar_radius**2 * r.bar_length)[keep]
+    e = r.bar_strain[keep]
+    a, w = crossing_angles(nodes, bars[keep], e, v)
+    a0, w0 = crossing_angles(nodes, bars[keep], e * np.random.default_rng(0).permutation(np.sign(e)), v)
+    assert np.all((a >= 0) & (a <= 90))
+    right = dict(block_run, mean_crossing=np.average(a, weights=w), null_crossing=np.average(a0, weights=w0))
+    check("6.5", right)
+    assert "plain mean" in _message("6.5", dict(right, mean_crossing=a.mean()))
+
+
+# --- chapter 7 (on the toy femur: the checks adapt the `model` they are given) ----------------------
+
+@pytest.fixture(scope="module")
+def toy_femur():
+    from _toy_femur import ToyFemur
+
+    return ToyFemur()
+
+
+def test_7_1_the_runs_pass_and_an_earlier_stop_is_named(toy_femur):
+    from femurbook.method.adaptation import adapt
+
+    paper = adapt(toy_femur.structure(), PAPER, progress=False).iterations
+    strict = adapt(toy_femur.structure(), PAPER.replace(unchanged_fraction=0.995), progress=False).iterations
+    assert strict >= paper                              # Solution 7.1: a stricter test cannot stop earlier
+    check("7.1", dict(model=toy_femur, iterations_paper=paper, iterations_strict=strict))
+    msg = _message("7.1", dict(model=toy_femur, iterations_paper=paper, iterations_strict=paper - 1))
+    assert "cannot stop earlier" in msg
+    assert "`iterations_paper` is not defined" in _message("7.1", dict(model=toy_femur))
+    assert "not the chapter's coarse femur" in _message("7.1", dict(iterations_paper=1, iterations_strict=1))
+
+
+def test_7_2_the_ratios_pass_and_an_upside_down_ratio_is_named(toy_femur):
+    from femurbook.method.adaptation import adapt
+    from femurbook.results.summary import femur_summary
+
+    def volume(p, r0):
+        r = adapt(toy_femur.structure(), p, r0, progress=False)
+        return femur_summary(toy_femur.nodes, toy_femur.bars, toy_femur.shells, toy_femur.landmarks,
+                             r)["trabecular_volume_mm3"]
+
+    narrow = PAPER.replace(mechanostat=Mechanostat(lazy_zone=(1240e-6, 1260e-6)), max_iterations=150)
+    gaps = {name: volume(p, 1.0) / volume(p, 0.1) for name, p in (("gap_paper", PAPER), ("gap_narrow", narrow))}
+    check("7.2", dict(model=toy_femur, **gaps))
+    msg = _message("7.2", dict(model=toy_femur, gap_paper=1 / gaps["gap_paper"], gap_narrow=gaps["gap_narrow"]))
+    assert "upside down" in msg
+    assert "`gap_paper` is not defined" in _message("7.2", dict(model=toy_femur))

@@ -952,3 +952,324 @@ def _ex_4_3(ns, values):
         out.append("`joint_nodes_with_bar` is not the count of model.load_groups['joint_contact'] nodes in the "
                    "internal network: the joint force acts on surface nodes")
     return out
+
+
+# --- chapter 6: the converged femur ---------------------------------------------------------------
+
+def _run(key, ns, names=("result",)):
+    """The chapter's converged run (``result``, and ``nodes``, ``bars``, ``lm`` where asked) the answer reads."""
+    missing = [n for n in names if n not in ns]
+    if missing:
+        raise AnswerError(f"Exercise {key}: {', '.join(f'`{n}`' for n in missing)} not defined: run the chapter "
+                          "from the top (it reads the converged run with load_run) before the exercise")
+    return [ns[n] for n in names]
+
+
+@_exercise("6.1", 2, "volume_share_at_min (the share, 0–1, of the trabecular volume in the effective bars at the "
+           "minimum radius)", ("volume_share_at_min",))
+def _ex_6_1(ns, values):
+    from ...method.adaptation import trabecular_volume
+
+    got = _array("volume_share_at_min", ns["volume_share_at_min"], ())
+    if not values:
+        return []
+    (result,) = _run("6.1", ns)
+    par, sec = result.params, result.bar_sections[-1]
+    at_min = (sec == 0)
+    r_without = np.where(at_min, par.near_zero_radius, result.bar_radius)
+    total = trabecular_volume(result.bar_radius, result.bar_length, par)
+    ref = 1 - trabecular_volume(r_without, result.bar_length, par) / total
+    if _close(got, ref, rtol=1e-6):
+        return []
+    eff = sec != -1
+    if _close(got, at_min.sum() / eff.sum(), rtol=1e-6):
+        return ["`volume_share_at_min` is the share of the bars: weigh each bar by its volume πr²L, and the "
+                "thinnest bars weigh least"]
+    r_eff = np.where(eff, result.bar_radius, 0.0)
+    if _close(got, np.sum((r_eff * result.bar_length)[at_min]) / np.sum(r_eff * result.bar_length), rtol=1e-6):
+        return ["`volume_share_at_min` weighs the bars by r·L: a bar's volume goes with its area, πr², not its radius"]
+    if _close(got, 100 * ref, rtol=1e-6):
+        return ["`volume_share_at_min` is in per cent: give the share as a fraction between 0 and 1"]
+    return ["`volume_share_at_min` is not 1 − V(without the minimum-radius bars)/V: set their radius to "
+            "par.near_zero_radius and recompute trabecular_volume"]
+
+
+@_exercise("6.2", 2, "removed_300 (the effective bars one more update of the converged femur removes with the "
+           "resorption strain at 300 µε)", ("removed_300",))
+def _ex_6_2(ns, values):
+    got = _array("removed_300", ns["removed_300"], ())
+    if not values:
+        return []
+    (result,) = _run("6.2", ns)
+    par, sec = result.params, result.bar_sections[-1]
+    eff = sec != -1
+
+    def removed(strain):
+        p = par.replace(mechanostat=Mechanostat(resorption_strain=strain))
+        nxt = p.bar_radius.section_index(update_bar_radius(result.bar_radius, result.bar_strain, p))
+        return int(np.sum(eff & (nxt == -1))), int(np.sum(nxt == -1))
+
+    ref, with_removed = removed(300e-6)
+    if got == ref:
+        return []
+    if got == removed(par.mechanostat.resorption_strain)[0] and ref != got:
+        return ["`removed_300` is the count at the paper's 250 µε: give update_bar_radius the parameters with "
+                "Mechanostat(resorption_strain=300e-6)"]
+    if got == with_removed:
+        return ["`removed_300` counts the bars already removed too: count the effective bars (section ≠ −1) "
+                "that the update removes"]
+    if got == int(np.sum(sec == 0)):
+        return ["`removed_300` is every bar at the minimum radius: only those strained below 300 µε go"]
+    return ["`removed_300` is not the effective bars at section −1 after update_bar_radius with 300 µε"]
+
+
+def shuffled_head(result, nodes, bars, lm, seed=1):
+    """Exercise 6.3's femur: the head's effective bar volumes and strains dealt out at random once.
+
+    Returns (area, strain, in_head): the bars' areas (mm², volume over length), strains and head mask.
+    """
+    mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
+    in_head = np.linalg.norm(mids - np.asarray(lm["head_centre"]), axis=1) < lm["head_radius"]
+    idx = np.flatnonzero(in_head)
+    perm = idx[np.random.default_rng(seed).permutation(idx.size)]
+    eff = result.bar_sections[-1] != -1
+    v = np.where(eff, bar_area(result.bar_radius) * result.bar_length, 0.0)
+    e = np.asarray(result.bar_strain, float).copy()
+    v[idx], e[idx] = v[perm], e[perm]
+    return v / result.bar_length, e, in_head
+
+
+@_exercise("6.3", 2, "angle_shuffled (degrees: the mean angle of the compressive group to the joint force in the "
+           "head shuffled once with seed 1), null_min_shuffled (degrees: the smallest angle of its null model, "
+           "20 shuffles)", ("angle_shuffled", "null_min_shuffled"))
+def _ex_6_3(ns, values):
+    from ...femur import TABLE1
+    from ...results.anatomy import bar_groups_null
+
+    angle, low = _array("angle_shuffled", ns["angle_shuffled"], ()), _array("null_min_shuffled", ns["null_min_shuffled"], ())
+    if not values:
+        return []
+    result, nodes, bars, lm = _run("6.3", ns, ("result", "nodes", "bars", "lm"))
+    area, strain, in_head = shuffled_head(result, nodes, bars, lm)
+    gs = bar_groups_null(nodes, bars, area, strain, region=in_head, reference=TABLE1["joint_contact"], shuffles=20)
+    ref, ref_low = gs["observed"]["compression"]["mean_angle_deg"], gs["null_angles_deg"]["compression"].min()
+    out = []
+    # 1e-6: the same seeds give the same bars; an angle from an eigenvector is exact far below that
+    if not _close(angle, ref):
+        eff = result.bar_sections[-1] != -1
+        unshuffled = bar_groups_null(nodes, bars, np.where(eff, bar_area(result.bar_radius), 0.0),
+                                     result.bar_strain, region=in_head, reference=TABLE1["joint_contact"],
+                                     shuffles=1)["observed"]["compression"]["mean_angle_deg"]
+        if _close(angle, unshuffled):
+            out.append("`angle_shuffled` is the converged femur's own angle: deal the head's (volume, strain) "
+                       "pairs out at random first, np.random.default_rng(1).permutation")
+        elif _close(angle, gs["observed"]["tension"]["mean_angle_deg"]):
+            out.append("`angle_shuffled` is the tensile group's angle: compression is the negative strain")
+        else:
+            out.append("`angle_shuffled` is not gs['observed']['compression']['mean_angle_deg'] of the shuffled head")
+    if not _close(low, ref_low):
+        out.append("`null_min_shuffled` is not the smallest of gs['null_angles_deg']['compression'] (20 shuffles)")
+    return out
+
+
+@_exercise("6.4", 2, "sections_compression, sections_tension (the bar sections given to the renderer: the "
+           "converged sections with the bars of the other sign set to NEAR_ZERO)",
+           ("sections_compression", "sections_tension"))
+def _ex_6_4(ns, values):
+    from ...method.mechanostat import NEAR_ZERO
+
+    (result,) = _run("6.4", ns)
+    n = len(result.bar_strain)
+    comp, tens = (_array(k, ns[k], (n,)) for k in ("sections_compression", "sections_tension"))
+    if not values:
+        return []
+    s, e = result.bar_sections[-1], result.bar_strain
+    ref_c, ref_t = np.where(e <= 0, s, NEAR_ZERO), np.where(e > 0, s, NEAR_ZERO)
+    out = []
+    if np.array_equal(comp, ref_t) and np.array_equal(tens, ref_c):
+        return ["`sections_compression` and `sections_tension` are swapped: compression is the negative strain "
+                "(result.bar_strain ≤ 0), extension positive"]
+    for name, got, ref, keep in (("sections_compression", comp, ref_c, e <= 0), ("sections_tension", tens, ref_t, e > 0)):
+        if np.array_equal(got, ref):
+            continue
+        if np.array_equal(got, np.where(keep, s, 0)):
+            out.append(f"`{name}` sets the other bars to section 0, the minimum radius: hide them with NEAR_ZERO")
+        else:
+            out.append(f"`{name}` is not np.where(keep, result.bar_sections[-1], NEAR_ZERO)")
+    if not out and not np.all((comp == NEAR_ZERO) | (tens == NEAR_ZERO)):
+        out.append("the two pictures share bars: the masks strain ≤ 0 and strain > 0 split them")
+    return out
+
+
+def crossing_angles(nodes, bars, force, volume):
+    """Angle (degrees, 0–90) between the main tie and the main strut direction at every node both reach,
+    and the smaller of the two families' volumes there (mm³, the weight)."""
+    d = nodes[bars[:, 1]] - nodes[bars[:, 0]]
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    family = (np.asarray(force) < 0).astype(int)                 # 0: tie, 1: strut
+    T = np.zeros((2, len(nodes), nodes.shape[1], nodes.shape[1]))
+    V = np.zeros((2, len(nodes)))
+    for end in (0, 1):
+        np.add.at(T, (family, bars[:, end]), volume[:, None, None] * d[:, :, None] * d[:, None, :])
+        np.add.at(V, (family, bars[:, end]), volume)
+    both = (V > 0).all(axis=0)
+    main = np.linalg.eigh(T[:, both])[1][..., -1]
+    cos = np.abs(np.einsum("ij,ij->i", main[0], main[1]))
+    return np.degrees(np.arccos(np.clip(cos, 0.0, 1.0))), V[:, both].min(axis=0)
+
+
+@_exercise("6.5", 2, "mean_crossing (degrees: the weighted mean crossing angle of the proximal femur's ties and "
+           "struts above the minimum radius, z > −60 mm), null_crossing (degrees: the same with the signs dealt "
+           "at random, seed 0)", ("mean_crossing", "null_crossing"))
+def _ex_6_5(ns, values):
+    mean, null = _array("mean_crossing", ns["mean_crossing"], ()), _array("null_crossing", ns["null_crossing"], ())
+    if not values:
+        return []
+    result, nodes, bars = _run("6.5", ns, ("result", "nodes", "bars"))
+    mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
+
+    def measure(proximal, signs_seed=None, weighted=True):
+        v = (bar_area(result.bar_radius) * result.bar_length)[proximal]
+        e = result.bar_strain[proximal]
+        if signs_seed is not None:
+            e = e * np.random.default_rng(signs_seed).permutation(np.sign(e))
+        a, w = crossing_angles(nodes, bars[proximal], e, v)
+        return np.average(a, weights=w) if weighted else a.mean()
+
+    proximal = (result.bar_sections[-1] > 0) & (mids[:, 2] > -60.0)
+    out = []
+    if _close(mean, measure(proximal)):
+        pass
+    elif _close(mean, measure(proximal, weighted=False)):
+        out.append("`mean_crossing` is the plain mean over nodes: weigh each node by the smaller family's volume")
+    elif _close(mean, measure((result.bar_sections[-1] >= 0) & (mids[:, 2] > -60.0))):
+        out.append("`mean_crossing` keeps the bars at the minimum radius: take the sections above 0")
+    else:
+        out.append("`mean_crossing` is not the weighted mean of crossing_angles over the proximal bars")
+    if not _close(null, measure(proximal, signs_seed=0)):
+        out.append("`null_crossing` is not the weighted mean with the signs permuted by "
+                   "np.random.default_rng(0).permutation(np.sign(strain))")
+    return out
+
+
+# --- chapter 7: convergence -----------------------------------------------------------------------
+
+def _coarse_femur(key, ns):
+    model = ns.get("model")
+    if model is None or not hasattr(model, "structure"):
+        raise AnswerError(f"Exercise {key}: `model` is not the chapter's coarse femur: run the chapter from the top "
+                          "(model = build_model(edge=12.0)) before the exercise")
+    return model
+
+
+@_exercise("7.1", 2, "iterations_paper, iterations_strict (the coarse femur's iterations with the paper's test, "
+           "99 %, and with 99.5 % of the bars and shells keeping their section)",
+           ("iterations_paper", "iterations_strict"))
+def _ex_7_1(ns, values):
+    paper, strict = _array("iterations_paper", ns["iterations_paper"], ()), _array("iterations_strict", ns["iterations_strict"], ())
+    if not values:
+        return []
+    model = _coarse_femur("7.1", ns)
+    ref = adapt(model.structure(), PAPER, progress=False).iterations
+    ref_strict = adapt(model.structure(), PAPER.replace(unchanged_fraction=0.995), progress=False).iterations
+    out = []
+    if paper != ref:
+        out.append("`iterations_paper` is not res.iterations of the coarse femur with the paper's parameters")
+    if strict == ref_strict:
+        pass
+    elif strict < ref:
+        out.append("`iterations_strict` is below the paper's count: the states do not depend on the test, and a "
+                   "state that passes 99.5 % passes 99 %, so the stricter test cannot stop earlier")
+    else:
+        out.append("`iterations_strict` is not the iterations of adapt with PAPER.replace(unchanged_fraction=0.995)")
+    return out
+
+
+def coarse_trabecular_volume(model, params, radius=None) -> float:
+    """The trabecular volume (mm³) of the femur ``model`` adapted with ``params`` from ``radius`` (mm)."""
+    from ...results.summary import femur_summary
+
+    r = adapt(model.structure(), params, radius, progress=False)
+    return femur_summary(model.nodes, model.bars, model.shells, model.landmarks, r)["trabecular_volume_mm3"]
+
+
+@_exercise("7.2", 2, "gap_paper, gap_narrow (the coarse femur's trabecular volume started at 1.0 mm over the one "
+           "started at 0.1 mm, with the paper's lazy zone and with 1240–1260 µε, max_iterations 150)",
+           ("gap_paper", "gap_narrow"))
+def _ex_7_2(ns, values):
+    paper, narrow = _array("gap_paper", ns["gap_paper"], ()), _array("gap_narrow", ns["gap_narrow"], ())
+    if not values:
+        return []
+    model = _coarse_femur("7.2", ns)
+    tight = PAPER.replace(mechanostat=Mechanostat(lazy_zone=(1240e-6, 1260e-6)), max_iterations=150)
+    out = []
+    for name, got, p in (("gap_paper", paper, PAPER), ("gap_narrow", narrow, tight)):
+        ref = coarse_trabecular_volume(model, p, 1.0) / coarse_trabecular_volume(model, p, 0.1)
+        # 1e-6: two converged runs' volumes, each a sum over the same sections
+        if _close(got, ref):
+            continue
+        if _close(got, 1 / ref):
+            out.append(f"`{name}` is upside down: the volume started at 1.0 mm over the one started at 0.1 mm")
+        else:
+            out.append(f"`{name}` is not V(start 1.0 mm)/V(start 0.1 mm) of the trabecular volume"
+                       + (": the narrow zone is Mechanostat(lazy_zone=(1240e-6, 1260e-6)), with max_iterations=150"
+                          if name == "gap_narrow" else ""))
+    return out
+
+
+# --- chapter 0: the definitions ---------------------------------------------------------------------
+
+#: section 0.3's cubic lattice (mm) and the paper's femoral-head BV/TV
+LATTICE_SPACING, HEAD_BVTV = 4.5, 0.534
+
+
+@_exercise("0.1", 2, "r_needed (mm: the strut radius of the 4.5 mm cubic lattice whose BV/TV is the head's 0.534)",
+           ("r_needed",))
+def _ex_0_1(ns, values):
+    r = _array("r_needed", ns["r_needed"], ())
+    if not values:
+        return []
+    s, b = LATTICE_SPACING, HEAD_BVTV
+    ref = s * np.sqrt(b / (3 * np.pi))          # BV/TV = 3πr²/s²: three struts of length s per cell of s³
+    if _close(r, ref):
+        return []
+    if _close(r, s * np.sqrt(b / np.pi)):
+        return ["`r_needed` counts one strut per cell: a cubic cell holds three struts of length s (x, y, z), "
+                "BV/TV = 3πr²/s²"]
+    if _close(r, s * s * b / (3 * np.pi)) or _close(r, s * b / (3 * np.pi)):
+        return ["`r_needed` solves for r as if BV/TV grew like r: it grows like the area, r², so take the square root"]
+    if _close(r, 2 * ref):
+        return ["`r_needed` is the diameter: the radius is half of it"]
+    return ["`r_needed` is not the radius with 3πr²/s² = 0.534 at s = 4.5 mm"]
+
+
+@_exercise("0.2", 2, "radii_next (mm, shape (3,): the next radius of the 0.5 mm bar at 2000 µε, the 0.5 mm bar at "
+           "1200 µε and the minimum-radius bar at 200 µε)", ("radii_next",))
+def _ex_0_2(ns, values):
+    got = _array("radii_next", ns["radii_next"], (3,))
+    if not values:
+        return []
+    lim = PAPER.bar_radius
+    radius, strain = np.array([0.5, 0.5, lim.minimum]), np.array([2000e-6, 1200e-6, 200e-6])
+    ref = update_bar_radius(radius, strain, PAPER)
+    if _close(got, ref):
+        return []
+    out = []
+    if _close(got, update_bar_radius(radius, strain * 1e6, PAPER)) or np.all(got == lim.maximum):
+        return ["`radii_next` sits at the maximum radius: the strains are 2000e-6 (a strain), not 2000 (µε)"]
+    first = got[0]
+    if _close(first, lim.snap([0.5 * 2000 / 1250])[0]) or _close(first, lim.snap([lim.snap([0.5])[0] * 1.6])[0]):
+        out.append("the first bar grew by ε/εt = 1.6, as the area does: its radius grows by √1.6")
+    elif not _on_section(first, lim) and abs(first - ref[0]) <= 2 * lim.step:
+        out.append("the first bar's radius is not on a section: snap it to the nearest of the 256 sections")
+    elif not _close(first, ref[0]):
+        out.append("the first bar's radius is not √(2000/1250) times its section, snapped")
+    if not _close(got[1], ref[1]):
+        out.append("the second bar changed: 1200 µε lies in the lazy zone (1000–1500 µε), where nothing changes"
+                   if not _close(got[1], 0.5 * np.sqrt(1200 / 1250), rtol=1e-2) else
+                   "the second bar was scaled: 1200 µε lies in the lazy zone, where nothing changes")
+    if not _close(got[2], ref[2]):
+        out.append("the third bar stays at the minimum radius: at the minimum and below 250 µε a bar is removed, "
+                   "it gets the near-zero radius (PAPER.bar_radius.near_zero)"
+                   if _close(got[2], lim.minimum) else "the third bar is not the near-zero radius of a removed bar")
+    return out
