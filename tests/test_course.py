@@ -761,3 +761,43 @@ def test_7_2_the_ratios_pass_and_an_upside_down_ratio_is_named(toy_femur):
     msg = _message("7.2", dict(model=toy_femur, gap_paper=1 / gaps["gap_paper"], gap_narrow=gaps["gap_narrow"]))
     assert "upside down" in msg
     assert "`gap_paper` is not defined" in _message("7.2", dict(model=toy_femur))
+
+
+def test_7_3_the_turned_force_passes_and_counting_removed_bars_is_named(toy_femur):
+    from types import SimpleNamespace
+
+    from femurbook.method.adaptation import adapt
+
+    t = toy_femur
+    lm = dict(t.landmarks, neck_direction=np.array([0.6, 0.0, 0.8]), neck_centre=np.array([0.0, 0.0, -12.0]),
+              head_radius=6.0, head_centre=np.array([0.0, 0.0, 0.0]))
+    quick = SimpleNamespace(nodes=t.nodes, bars=t.bars, shells=t.shells, landmarks=lm, load_nodes=t.load_nodes,
+                            load_forces=t.load_forces, load_groups={"joint_contact": t.load_nodes[::2]},
+                            structure=t.structure)
+    nd, nc = lm["neck_direction"], lm["neck_centre"]
+
+    def in_neck(p):
+        rel = p - nc
+        return ((np.abs(rel @ nd) < 3.0) & (np.linalg.norm(np.cross(rel, nd), axis=1) < 7.2)
+                & (np.linalg.norm(p, axis=1) > 6.0))
+
+    def bone(angle, every_bar=False):
+        a = np.radians(angle)
+        R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+        F = t.load_forces.copy()
+        F[::2] = F[::2] @ R.T                               # the joint-contact rows: every other load node
+        st = t.structure()
+        st.clear_loads()
+        st.add_load(t.load_nodes, F)
+        r = adapt(st, PAPER, progress=False)
+        bars = in_neck(t.nodes[t.bars].mean(axis=1)) & (True if every_bar else r.effective)
+        return (np.sum(np.pi * r.bar_radius[bars] ** 2 * r.bar_length[bars]),
+                np.sum((r.shell_thickness * r.shell_area)[in_neck(t.nodes[t.shells].mean(axis=1))]))
+
+    (t0, c0), (t40, c40) = bone(0.0), bone(40.0)
+    check("7.3", dict(quick=quick, neck_trabecular=[t0, t40], neck_cortical=[c0, c40]))
+    every = [bone(0.0, every_bar=True)[0], bone(40.0, every_bar=True)[0]]
+    assert not np.allclose(every, [t0, t40])               # the toy removes bars in its neck
+    msg = _message("7.3", dict(quick=quick, neck_trabecular=every, neck_cortical=[c0, c40]))
+    assert "counts the removed bars too" in msg
+    assert "`neck_trabecular` is not defined" in _message("7.3", dict(quick=quick))

@@ -1273,3 +1273,66 @@ def _ex_0_2(ns, values):
                    "it gets the near-zero radius (PAPER.bar_radius.near_zero)"
                    if _close(got[2], lim.minimum) else "the third bar is not the near-zero radius of a removed bar")
     return out
+
+
+def neck_masks(model):
+    """(bars, shells) of ``model`` whose midpoints lie in the femoral neck: within half a head radius of the
+    neck centre along the neck axis, 1.2 head radii from the axis, outside the head."""
+    L = model.landmarks
+    nd, nc, hr = np.asarray(L["neck_direction"]), np.asarray(L["neck_centre"]), L["head_radius"]
+
+    def inside(points):
+        rel = points - nc
+        return ((np.abs(rel @ nd) < 0.5 * hr) & (np.linalg.norm(np.cross(rel, nd), axis=1) < 1.2 * hr)
+                & (np.linalg.norm(points - np.asarray(L["head_centre"]), axis=1) > hr))
+
+    return inside(model.nodes[model.bars].mean(axis=1)), inside(model.nodes[model.shells].mean(axis=1))
+
+
+def neck_bone(model, angle_deg, effective_only=True):
+    """(trabecular, cortical) bone (mm³) in the neck of ``model`` adapted with the joint-contact forces turned
+    by ``angle_deg`` about the y axis (the coronal plane), the muscle forces as they are."""
+    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+    R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    rows = np.isin(model.load_nodes, model.load_groups["joint_contact"])
+    F = np.array(model.load_forces, dtype=float)
+    F[rows] = F[rows] @ R.T
+    st = model.structure()
+    st.clear_loads()
+    st.add_load(model.load_nodes, F)
+    r = adapt(st, PAPER, progress=False)
+    bars, shells = neck_masks(model)
+    keep = bars & (r.effective if effective_only else True)
+    return (float(np.sum((bar_area(r.bar_radius) * r.bar_length)[keep])),
+            float(np.sum((r.shell_thickness * r.shell_area)[shells])))
+
+
+@_exercise("7.3", 2, "neck_trabecular, neck_cortical (mm³, shape (2,): the quick femur's effective-bar and shell "
+           "volume in the neck, Table 1's joint force as it is and turned by +40° in the coronal plane)",
+           ("neck_trabecular", "neck_cortical"))
+def _ex_7_3(ns, values):
+    trab, cort = _array("neck_trabecular", ns["neck_trabecular"], (2,)), _array("neck_cortical", ns["neck_cortical"], (2,))
+    if not values:
+        return []
+    model = ns.get("quick")
+    if model is None or not hasattr(model, "load_groups"):
+        raise AnswerError("Exercise 7.3: `quick` is not the chapter's quick femur: run the chapter from the top "
+                          "(quick = models[QUICK_EDGE]) before the exercise")
+    ref = np.array([neck_bone(model, a) for a in (0.0, 40.0)])
+    # 1e-6: two adapted runs' sums over the same elements
+    if _close(trab, ref[:, 0]) and _close(cort, ref[:, 1]):
+        return []
+    out = []
+    if _close(trab[0], ref[0, 0]) and _close(cort[0], ref[0, 1]):
+        minus = neck_bone(model, -40.0)
+        if _close(trab[1], minus[0]) and _close(cort[1], minus[1]):
+            return ["the turned joint force went the wrong way: +40° about y, R = [[cos, 0, sin], [0, 1, 0], "
+                    "[−sin, 0, cos]], brings it nearly along the neck axis"]
+    if not _close(trab, ref[:, 0]):
+        every = np.array([neck_bone(model, a, effective_only=False)[0] for a in (0.0, 40.0)])
+        out.append("`neck_trabecular` counts the removed bars too: sum over r.effective & neck bars"
+                   if _close(trab, every) else
+                   "`neck_trabecular` is not Σ πr²L of the effective bars whose midpoints lie in the neck")
+    if not _close(cort, ref[:, 1]):
+        out.append("`neck_cortical` is not Σ t·area of the shells whose midpoints lie in the neck")
+    return out
