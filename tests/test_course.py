@@ -5,7 +5,11 @@ submissions in one ``femurbook course grade``: the instructor edition, the uncha
 edition, one with the common mistakes, three that raise, loop and delete files, and one that is
 not a notebook (these are `slow`: about two minutes). Every chapter's student edition is grepped
 for its solutions' lines. The checks' references are held against the chapters' hand calculations (section 1.3's N1, N2 and δ; the
-section arithmetic of exercise 5.1), and every listed mistake against its sentence.
+section arithmetic of exercises 0.2 and 5.1; 3πr²/s² = BV/TV; 6m/(Et²); the fan's cheapest pair of bars;
+2PL/σ and 2.5PL/σ), or, where no hand value exists, against the chapter's own method written out in the
+test; for every check a blank answer is named, and a common mistake, made in the test, gets its sentence.
+The checks of chapters 4, 6 and 7 run here on the toy femur and the block of section 5.3, which have the
+interfaces of the chapters' femur model and run.
 """
 import csv
 import re

@@ -941,13 +941,12 @@ def _ex_4_3(ns, values):
         out.append("`bars_lost` is the count of the internal network itself: give how many fewer bars it has")
     elif lost == -ref_lost:
         out.append("`bars_lost` has the wrong sign: the model loses bars, a positive number")
+    elif lost == np.sum(np.any(np.isin(model.bars, model.surface_nodes), axis=1)):
+        out.append("`bars_lost` counts the model's bars that touch the surface: the internal nodes pick their 16 "
+                   "nearest neighbours among themselves, a new network (knn_bars(model.nodes[interior], 16)), not "
+                   "the old one with surface bars dropped")
     else:
-        dropped = np.sum(np.any(np.isin(model.bars, model.surface_nodes), axis=1))
-        out.append("`bars_lost` counts the model's bars that touch the surface"
-                   if lost == dropped else "`bars_lost` is not the difference in bar count")
-        if lost == dropped:
-            out[-1] += (": the internal nodes pick their 16 nearest neighbours among themselves, a new network "
-                        "(knn_bars(model.nodes[interior], 16)), not the old one with surface bars dropped")
+        out.append("`bars_lost` is not the difference in bar count, len(model.bars) − len(internal network)")
     if kept != np.isin(jcf, internal.ravel()).sum():
         out.append("`joint_nodes_with_bar` is not the count of model.load_groups['joint_contact'] nodes in the "
                    "internal network: the joint force acts on surface nodes")
