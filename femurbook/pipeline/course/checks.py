@@ -425,7 +425,6 @@ def _ex_5_3(ns, values):
                                progress=False).shell_thickness[0] for t0 in (0.2, 3.0)])
     lin = adapt(bent_strip(3.0), PAPER.replace(max_iterations=4), shell_thickness=3.0, progress=False)
     ref_pair = np.sort(lim.size_of(lin.shell_sections[[1, 2], 0]))
-    t_star = np.sqrt(1e-3 / TARGET)
     if _close(half, ref_half):
         pass
     elif not _on_section(half, lim) and np.all(np.abs(half - ref_half) <= lim.step):
