@@ -22,7 +22,7 @@ import numpy as np
 from ...errors import FemurbookError, MechanismError
 from ...fe.structure import Structure
 from ...method.adaptation import adapt
-from ...method.mechanostat import PAPER, Mechanostat, bar_area, update_bar_radius
+from ...method.mechanostat import PAPER, Mechanostat, bar_area, convergence, update_bar_radius
 from ...method.network import knn_bars
 
 #: relative tolerance on a number a correct method computes (round-off is ~1e-12)
@@ -388,4 +388,949 @@ def _ex_5_2(ns, values):
     if abs(bars - narrow.effective_bars) > 0.001 * narrow.total_bars:
         out.append("`effective_bars_narrow` is not the effective bars at convergence (res.effective_bars): "
                    "a removed bar (section −1) is not effective")
+    return out
+
+
+def bent_strip(t0, C=1e-3, E=18000.0, b=10.0) -> Structure:
+    """The free 40 × 10 mm strip of section 5.5 in pure bending: surface strain C/t² (C in mm²)."""
+    x, y = np.meshgrid(np.linspace(0, 40, 5), np.linspace(0, b, 2), indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    k = np.arange(len(pts)).reshape(5, 2)
+    tri = [[k[i, 0], k[i + 1, 0], k[i + 1, 1]] for i in range(4)] + [[k[i, 0], k[i + 1, 1], k[i, 1]] for i in range(4)]
+    st = Structure(pts)
+    st.add_shells(np.array(tri), t0, E=E, nu=0.3)
+    st.fix([k[0, 0]], "x y z")
+    st.fix([k[-1, 0]], "y z")
+    st.fix([k[0, 1]], "z")
+    M = C * E * b / 6
+    for end, sign in ((k[0], 1.0), (k[-1], -1.0)):
+        st.add_moment(end, np.tile([0.0, sign * M / len(end), 0.0], (len(end), 1)))
+    return st
+
+
+def _on_section(size, limits) -> bool:
+    size = np.atleast_1d(np.asarray(size, dtype=float))
+    return bool(np.allclose(limits.snap(size), size, rtol=RTOL, atol=0))
+
+
+@_exercise("5.3", 2, "thickness_half (mm, shape (2,): the strip's converged thickness with shell_exponent ½, "
+           "started at 0.2 and at 3 mm), linear_pair (mm, shape (2,): the two thicknesses the linear rule "
+           "alternates between from 3 mm, smaller first)", ("thickness_half", "linear_pair"))
+def _ex_5_3(ns, values):
+    half, pair = _array("thickness_half", ns["thickness_half"], (2,)), _array("linear_pair", ns["linear_pair"], (2,))
+    if not values:
+        return []
+    lim, out = PAPER.shell_thickness, []
+    ref_half = np.array([adapt(bent_strip(t0), PAPER.replace(shell_exponent=0.5), shell_thickness=t0,
+                               progress=False).shell_thickness[0] for t0 in (0.2, 3.0)])
+    lin = adapt(bent_strip(3.0), PAPER.replace(max_iterations=4), shell_thickness=3.0, progress=False)
+    ref_pair = np.sort(lim.size_of(lin.shell_sections[[1, 2], 0]))
+    if _close(half, ref_half):
+        pass
+    elif not _on_section(half, lim) and np.all(np.abs(half - ref_half) <= lim.step):
+        out.append("`thickness_half` is √(C/εt) itself, not on a section: snap it to the nearest of the "
+                   "256 thickness sections (PAPER.shell_thickness.snap), as adapt does")
+    else:
+        out.append("`thickness_half` is not the converged thickness of the strip with shell_exponent = 0.5")
+    if _close(np.sort(pair), ref_pair):
+        if not _close(pair, ref_pair):
+            out.append("`linear_pair` is in the wrong order: the smaller thickness first")
+    elif _close(np.sort(pair), np.sort([3.0, 1e-3 / (TARGET * 3.0)]), rtol=0.05) and not _on_section(pair, lim):
+        out.append("`linear_pair` is the pair by hand, 3 mm and C/(εt·3 mm), not snapped: adapt snaps every "
+                   "thickness to a section, so read the pair from res.shell_sections after the first update")
+    else:
+        out.append("`linear_pair` is not the 2-cycle of the linear rule from 3 mm: run adapt with "
+                   "PAPER.replace(max_iterations=4) and read the thicknesses of updates 1 and 2")
+    return out
+
+
+def move_limited_sections(structure, move_limit=None, p=PAPER) -> np.ndarray:
+    """The paper's iteration on a bar structure with the area factor clipped to [1/µ, µ] (µ = ``move_limit``).
+
+    Returns the section index of every state (-1 = removed); ``move_limit=None`` is the paper's rule.
+    Built on :func:`update_bar_radius`: a clipped factor is a clipped strain, the removal and the
+    regrowth read the strain itself.
+    """
+    lim, m = p.bar_radius, p.mechanostat
+    sections = [lim.section_index(np.full(len(structure.bars), p.initial_bar_radius))]
+    for i in range(p.max_iterations + 1):
+        r = lim.size_of(sections[-1])
+        structure.set_bar_area(bar_area(r))
+        e = np.abs(structure.solve().bar_strain)
+        if i > 0:
+            c = convergence(lim.size_of(sections[-2]), r, params=p)
+            if c.converged:
+                break
+        if i == p.max_iterations:
+            break
+        e_limited = e if move_limit is None else np.where(
+            m.in_lazy_zone(e), e, m.target_strain * np.clip(e / m.target_strain, 1 / move_limit, move_limit))
+        new = lim.section_index(update_bar_radius(r, e_limited, p))
+        plain = lim.section_index(update_bar_radius(r, e, p))
+        # removal and regrowth read the strain itself, not the clipped one
+        gone = (sections[-1] == -1) | ((sections[-1] == 0) & (e < m.resorption_strain))
+        new[gone] = plain[gone]
+        sections.append(new)
+    return np.array(sections)
+
+
+def trabecular_volume(structure, sections, p=PAPER) -> np.ndarray:
+    """The volume (mm³) of the effective bars, Σ πr²L, of each state of ``sections``."""
+    r = p.bar_radius.size_of(sections)
+    return np.sum(np.where(sections >= 0, bar_area(r), 0.0) * structure.bar_length, axis=-1)
+
+
+@_exercise("5.4", 2, "volume_first_paper, volume_first_limited (mm³, the block's trabecular volume after the "
+           "first update, the paper's rule and the move limit µ = 2), volume_converged_paper, "
+           "volume_converged_limited (mm³, at convergence), iterations_paper, iterations_limited",
+           ("volume_first_paper", "volume_first_limited", "volume_converged_paper", "volume_converged_limited",
+            "iterations_paper", "iterations_limited"))
+def _ex_5_4(ns, values):
+    names = EXERCISES["5.4"].names
+    got = {n: _array(n, ns[n], ()) for n in names}
+    if not values:
+        return []
+    block, out = trabecular_block(), []
+    for rule, mu in (("paper", None), ("limited", 2.0)):
+        s = move_limited_sections(block, mu)
+        vol, r = trabecular_volume(block, s), PAPER.bar_radius.size_of(s)
+        radius_only = np.sum(np.where(s >= 0, r, 0.0) * block.bar_length, axis=-1)
+        for when, i in (("first", 1), ("converged", -1)):
+            name, v = f"volume_{when}_{rule}", got[f"volume_{when}_{rule}"]
+            # 0.1 %: a bar more or less at convergence (the test's latitude), round-off far below
+            if _close(v, vol[i], rtol=1e-3):
+                continue
+            if _close(v, radius_only[i], rtol=1e-3):
+                out.append(f"`{name}` sums r·L: a bar's volume is its area πr² times its length")
+            else:
+                out.append(f"`{name}` is not the trabecular volume Σ πr²L of the effective bars "
+                           f"{'after the first update' if i == 1 else 'at convergence'}")
+        n = got[f"iterations_{rule}"]
+        if abs(n - (len(s) - 1)) > 1:
+            out.append(f"`iterations_{rule}` is not the number of updates to convergence"
+                       + (": clip the area factor to [1/2, 2], not the radius" if mu else ""))
+    return out
+
+
+# --- chapter 3: the crane, the ground structure and the LP -------------------------------------
+
+@_exercise("3.1", 2, "volume_ratio (the widget's crane adapted at 2500 µε over the one at 1250 µε: "
+           "V(2500 µε)/V(1250 µε), measured)", ("volume_ratio",))
+def _ex_3_1(ns, values):
+    from ...plane import adapted_crane
+
+    ratio = _array("volume_ratio", ns["volume_ratio"], ())
+    if not values:
+        return []
+    ref = adapted_crane(target_strain=2500e-6)["volume"] / adapted_crane()["volume"]
+    # 1e-4: two adapted volumes divided (each converged section for section); the fully stressed 0.5 is 1 % off
+    if _close(ratio, ref, rtol=1e-4):
+        return []
+    if _close(ratio, 0.5, rtol=1e-9):
+        return ["`volume_ratio` is the fully stressed prediction, ½: run plane.adapted_crane(target_strain=2500e-6) "
+                "and divide the two volumes"]
+    if _close(ratio, 1 / ref, rtol=1e-4):
+        return ["`volume_ratio` is upside down: V(2500 µε) over V(1250 µε), a number below 1"]
+    return ["`volume_ratio` is not V(2500 µε)/V(1250 µε) of plane.adapted_crane: d['volume'] of each design"]
+
+
+#: the grids of section 3.4's Michell half-wheel: spacings R/4 to R/10
+MICHELL_DIVISIONS = (4, 6, 8, 10)
+
+
+def michell_excess(divisions=MICHELL_DIVISIONS, R=1.0, P=1.0) -> np.ndarray:
+    """V/V_Michell − 1 of the ground-structure LP of the half-wheel at each grid spacing R/div."""
+    from ...plane import layout as lo
+
+    exact = lo.michell_half_wheel_volume(P, R, 1.0)
+    out = []
+    for div in divisions:
+        nodes, fixed, load = lo.michell_problem(R, div, P)
+        out.append(lo.optimise_layout(nodes, lo.all_pairs(nodes), fixed, load, sigma_t=1.0).volume / exact - 1)
+    return np.array(out)
+
+
+@_exercise("3.2", 2, "rate (the slope of ln(V/V_Michell − 1) fitted against ln(spacing), spacings R/4, R/6, "
+           "R/8, R/10)", ("rate",))
+def _ex_3_2(ns, values):
+    rate = _array("rate", ns["rate"], ())
+    if not values:
+        return []
+    excess, h = michell_excess(), 1.0 / np.array(MICHELL_DIVISIONS)
+    ref = np.polyfit(np.log(h), np.log(excess), 1)[0]
+    # 1e-3: the LP volumes are exact to the solver's ~1e-9, the excesses ~1e-2, the fit's slope far inside
+    if _close(rate, ref, rtol=1e-3):
+        return []
+    if _close(rate, -ref, rtol=1e-3):
+        return ["`rate` has the wrong sign: fit against the spacing R/div, not the number of divisions div "
+                "(the excess falls as the spacing falls, a positive slope)"]
+    if _close(rate, np.polyfit(np.log(h), np.log(excess + 1), 1)[0], rtol=1e-3):
+        return ["`rate` fits ln(V/V_Michell), not ln(V/V_Michell − 1): the excess over the optimum is what "
+                "falls like a power of the spacing"]
+    if _close(rate, np.polyfit(np.log(h[-2:]), np.log(excess[-2:]), 1)[0], rtol=1e-3):
+        return ["`rate` is the local slope of the two finest grids: fit all four, the local slopes scatter"]
+    return ["`rate` is not the fitted slope of ln(V/V_Michell − 1) against ln(R/div): np.polyfit(..., 1)[0]"]
+
+
+#: the four-bar fan of section 3.3: node 0, then the wall; P = σ = 1, E εt = σ
+FAN = dict(nodes=np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, -1.0], [0.0, 2.0]]),
+           bars=np.array([[0, 1], [0, 2], [0, 3], [0, 4]]), P=1.0, sigma=1.0, E=1000.0, target=1e-3)
+#: the load directions of exercise 3.3 (degrees from straight down, towards the wall)
+FAN_ANGLES = (0.0, 20.0, 45.0, 70.0, 90.0, 135.0, 160.0)
+
+
+def fan_load(angle_deg) -> np.ndarray:
+    """The fan's load P at ``angle_deg`` from straight down, turned towards the wall (N)."""
+    a = np.radians(angle_deg)
+    return FAN["P"] * np.array([-np.sin(a), -np.cos(a)])
+
+
+def fan_lp_volume(cases) -> float:
+    """The minimum volume of the fan's bars carrying each load case of ``cases`` in turn (one area per bar)."""
+    from scipy.optimize import linprog
+
+    from ...plane.layout import bar_geometry, equilibrium_matrix
+
+    x, b, sigma = FAN["nodes"], FAN["bars"], FAN["sigma"]
+    length, _ = bar_geometry(x, b)
+    B = equilibrium_matrix(x, b).toarray()[:2]            # node 0's two free directions
+    m, n = len(b), len(cases)
+    cost = np.r_[length, np.zeros(m * n)]                 # x = [a, q_1, ..., q_n]
+    A_eq, A_ub = np.zeros((2 * n, m * (1 + n))), []
+    for c in range(n):
+        A_eq[2 * c:2 * c + 2, m * (1 + c):m * (2 + c)] = B
+        for sign in (1.0, -1.0):                          # ±q_c − σ a ≤ 0
+            row = np.zeros((m, m * (1 + n)))
+            row[:, :m], row[:, m * (1 + c):m * (2 + c)] = -sigma * np.eye(m), sign * np.eye(m)
+            A_ub.append(row)
+    res = linprog(cost, A_ub=np.vstack(A_ub), b_ub=np.zeros(2 * n * m), A_eq=A_eq, b_eq=np.concatenate(cases),
+                  bounds=[(0, None)] * m + [(None, None)] * (m * n), method="highs")
+    return float(res.fun)
+
+
+def fan_fully_stressed(cases, updates=300, floor=1e-9) -> np.ndarray:
+    """The fan's bar areas after ``updates`` resizes by the envelope of |strain| over ``cases`` (mm²)."""
+    s = Structure(FAN["nodes"])
+    s.add_bars(FAN["bars"], area=1.0, E=FAN["E"])
+    s.fix([1, 2, 3, 4])
+    area = np.ones(len(FAN["bars"]))
+    for _ in range(updates):
+        s.set_bar_area(area)
+        envelope = np.zeros(len(area))
+        for f in cases:
+            s.clear_loads()
+            s.add_load([0], f)
+            envelope = np.maximum(envelope, np.abs(s.solve().bar_strain))
+        area = np.maximum(area * envelope / FAN["target"], floor)
+    return area
+
+
+def _fan_lengths():
+    return np.linalg.norm(FAN["nodes"][FAN["bars"][:, 1]] - FAN["nodes"][FAN["bars"][:, 0]], axis=1)
+
+
+@_exercise("3.3", 2, "volumes_lp, volumes_fsd (mm³, shape (7,): the fan's LP volume and its fully stressed "
+           "volume Σ l·a for the load at 0, 20, 45, 70, 90, 135 and 160° from straight down, towards the wall)",
+           ("volumes_lp", "volumes_fsd"))
+def _ex_3_3(ns, values):
+    n = len(FAN_ANGLES)
+    lp, fsd = _array("volumes_lp", ns["volumes_lp"], (n,)), _array("volumes_fsd", ns["volumes_fsd"], (n,))
+    if not values:
+        return []
+    ref_lp = np.array([fan_lp_volume([fan_load(a)]) for a in FAN_ANGLES])
+    areas = [fan_fully_stressed([fan_load(a)]) for a in FAN_ANGLES]
+    ref_fsd, no_length = np.array([a @ _fan_lengths() for a in areas]), np.array([a.sum() for a in areas])
+    out = []
+    for name, got, ref in (("volumes_lp", lp, ref_lp), ("volumes_fsd", fsd, ref_fsd)):
+        # 1e-6: the LP is exact to the solver, the floored loop's fixed point to far better than that
+        if _close(got, ref, rtol=1e-6):
+            continue
+        if _close(got, no_length, rtol=1e-6):      # the LP's areas are the fixed point's (the two agree)
+            out.append(f"`{name}` sums the areas: the volume is Σ l·a, each area times its bar's length")
+        else:
+            out.append(f"`{name}` is not the {'LP' if name == 'volumes_lp' else 'fully stressed'} volume for the "
+                       "seven directions: the load P(−sin α, −cos α) at node 0"
+                       + ("" if name == "volumes_lp" else ", 300 updates, the areas floored at 1e-9"))
+    return out
+
+
+@_exercise("3.4", 2, "volume_two_lp (mm³, the two-case LP's minimum volume), volume_two_fsd (mm³, the envelope "
+           "fully stressed design's volume Σ l·a), for P down and P towards the wall at different times",
+           ("volume_two_lp", "volume_two_fsd"))
+def _ex_3_4(ns, values):
+    lp, fsd = _array("volume_two_lp", ns["volume_two_lp"], ()), _array("volume_two_fsd", ns["volume_two_fsd"], ())
+    if not values:
+        return []
+    down, push = fan_load(0.0), fan_load(90.0)
+    out, lengths = [], _fan_lengths()
+    ref_lp = fan_lp_volume([down, push])
+    if _close(lp, ref_lp, rtol=1e-6):
+        pass
+    elif _close(lp, fan_lp_volume([down]) + fan_lp_volume([push]), rtol=1e-6):
+        out.append("`volume_two_lp` adds the two one-case optima: in the two-case LP one area serves both "
+                   "cases (−σa ≤ q_c ≤ σa for each c), so a bar used by both is paid for once")
+    elif _close(lp, fan_lp_volume([down + push]), rtol=1e-6):
+        out.append("`volume_two_lp` applies both loads at once: they act at different times, one equilibrium "
+                   "Bq_c = f_c per case")
+    else:
+        out.append("`volume_two_lp` is not the two-case LP's minimum: areas a and forces q_1, q_2, "
+                   "minimise Σ l·a")
+    ref_fsd = fan_fully_stressed([down, push]) @ lengths
+    if _close(fsd, ref_fsd, rtol=1e-6):
+        pass
+    elif _close(fsd, fan_fully_stressed([down + push]) @ lengths, rtol=1e-6):
+        out.append("`volume_two_fsd` applies both loads at once: clear_loads() before each case and resize "
+                   "each bar by the larger of its two strains")
+    elif _close(fsd, ref_lp, rtol=1e-6):
+        out.append("`volume_two_fsd` is the LP's volume: run the envelope loop, its fixed point keeps the "
+                   "horizontal bar and is heavier")
+    else:
+        out.append("`volume_two_fsd` is not the envelope design's Σ l·a: each bar resized by the larger "
+                   "|strain| of its two cases, 300 updates, areas floored at 1e-9")
+    return out
+
+
+# --- chapter 2: the shells ------------------------------------------------------------------------
+
+def end_loaded_strip(t, E=1000.0, m=2.0, load="moment") -> np.ndarray:
+    """The stimulus (strain) of the strip of section 2.6 (10 × 1 mm, 5 facets, thickness t mm) under an
+    end moment m (N·mm per mm of width) or, ``load="force"``, an end force of m N per mm of width."""
+    from ...fe import benchmark_models
+
+    nodes, conn = benchmark_models.rectangle_mesh(10.0, 1.0, 5, 1)
+    nodes[:, 1] -= 0.5
+    s = Structure(nodes)
+    s.add_shells(conn, t, E=E, nu=0.3)
+    root, tip = np.flatnonzero(nodes[:, 0] == 0), np.flatnonzero(np.isclose(nodes[:, 0], 10.0))
+    s.fix(root, "x z ry rz")
+    s.fix(root[:1], "y")
+    if load == "moment":
+        s.add_moment(tip, [0.0, m / 2, 0.0])
+    else:
+        s.add_load(tip, [m / 2, 0.0, 0.0])
+    return s.solve().shell_strain
+
+
+@_exercise("2.1", 2, "strain_thin (strain, the stimulus of a facet of the 0.25 mm strip under the moment), "
+           "ratio_bending, ratio_membrane (the stimulus at 0.25 mm over the one at 0.5 mm, bent by the moment "
+           "and stretched by the force)", ("strain_thin", "ratio_bending", "ratio_membrane"))
+def _ex_2_1(ns, values):
+    thin = _array("strain_thin", ns["strain_thin"], ())
+    bend, membrane = _array("ratio_bending", ns["ratio_bending"], ()), _array("ratio_membrane", ns["ratio_membrane"], ())
+    if not values:
+        return []
+    out = []
+    e_thin = end_loaded_strip(0.25)[0]
+    ref_bend = e_thin / end_loaded_strip(0.5)[0]
+    ref_membrane = end_loaded_strip(0.25, load="force")[0] / end_loaded_strip(0.5, load="force")[0]
+    if _close(thin, e_thin):
+        pass
+    elif _close(thin, e_thin * 1e6):
+        out.append("`strain_thin` is in µε: give the strain itself (r.shell_strain), not a million times it")
+    elif _close(thin, -e_thin):
+        out.append("`strain_thin` has a sign: the stimulus is the largest |principal strain|, positive")
+    else:
+        out.append("`strain_thin` is not the 0.25 mm strip's stimulus r.shell_strain[0] under the end moment")
+    for name, got, ref, other in (("ratio_bending", bend, ref_bend, ref_membrane),
+                                  ("ratio_membrane", membrane, ref_membrane, ref_bend)):
+        if _close(got, ref):
+            continue
+        if _close(got, other):
+            out.append(f"`{name}` is the {'membrane' if name == 'ratio_bending' else 'bending'} ratio: a face "
+                       "strain in bending is 6m/(Et²), with the square of t; a membrane strain N/(Etb) has t once")
+        elif _close(got, 1 / ref):
+            out.append(f"`{name}` is upside down: the thin strip's stimulus over the thick one's, above 1")
+        else:
+            out.append(f"`{name}` is not the ratio of the two stimuli")
+    return out
+
+
+def cst_errors(limit=0.05, target=0.1081, max_doublings=8):
+    """The CST's relative errors on the in-plane cantilever, meshes 6 × 1 doubled until within ``limit``.
+
+    Returns (errors, (n, ny)) of the doublings run, the last mesh the first within ``limit``.
+    """
+    from ...fe import benchmark_models
+
+    errors = []
+    for k in range(max_doublings):
+        n, ny = 6 * 2**k, 2**k
+        errors.append(abs(benchmark_models.straight_cantilever("in-plane", "cst", n=n, ny=ny)[2] / target - 1))
+        if errors[-1] < limit:
+            return np.array(errors), (n, ny)
+    raise FemurbookError(f"the CST did not come within {limit:.0%} of {target} in {max_doublings} doublings")
+
+
+@_exercise("2.2", 2, "triangles_cst (the triangles of the first doubled mesh whose CST tip deflection is within "
+           "5 % of 0.1081), error_ratio_cst (the error of the mesh before it over its own: the fall per halving "
+           "of h)", ("triangles_cst", "error_ratio_cst"))
+def _ex_2_2(ns, values):
+    tri, ratio = _array("triangles_cst", ns["triangles_cst"], ()), _array("error_ratio_cst", ns["error_ratio_cst"], ())
+    if not values:
+        return []
+    errors, (n, ny) = cst_errors()
+    out = []
+    if tri == 2 * n * ny:
+        pass
+    elif tri == n * ny:
+        out.append("`triangles_cst` counts the cells: each of the n × ny cells is two triangles")
+    elif tri in (2 * n * ny // 4, n * ny // 4):
+        out.append("`triangles_cst` stops one doubling early: the error must be below 5 %")
+    else:
+        out.append("`triangles_cst` is not the triangle count of the first mesh within 5 %: double n and ny "
+                   "together from 6 × 1, and count 2·n·ny")
+    ref = errors[-2] / errors[-1]
+    if _close(ratio, ref):
+        pass
+    elif _close(ratio, 1 / ref):
+        out.append("`error_ratio_cst` is upside down: the coarser mesh's error over the finer one's, near 4")
+    else:
+        out.append("`error_ratio_cst` is not the ratio of the last two errors |v/0.1081 − 1|")
+    return out
+
+
+@_exercise("2.3", 2, "cst_k(xy, t, E, nu) (a function: the 6 × 6 plane-stress membrane stiffness, N/mm, of the "
+           "triangle with corners xy, shape (3, 2) in mm)", ("cst_k",))
+def _ex_2_3(ns, values):
+    from ...fe import shells
+
+    cst_k = ns["cst_k"]
+    if not callable(cst_k):
+        return ["`cst_k` should be a function cst_k(xy, t, E, nu)"]
+    rng = np.random.default_rng(23)
+    out = []
+    for t in (1.0, 0.4, 2.5):
+        xy = rng.normal(size=(3, 2)) * 5
+        (x1, y1), (x2, y2), (x3, y3) = xy
+        area = 0.5 * ((x2 - x1) * (y3 - y1) - (x3 - x1) * (y2 - y1))
+        if area < 0:                                            # corners anticlockwise, as the shells number them
+            xy, area = xy[[0, 2, 1]], -area
+        try:
+            k = _array("cst_k(xy, t, E, nu)", cst_k(xy.copy(), t, 18000.0, 0.3), (6, 6))
+        except AnswerError as err:
+            return [str(err)]
+        except Exception as exc:
+            return [f"`cst_k` raised {type(exc).__name__}: {exc}"]
+        if not values:
+            return []
+        ref = shells.cst_membrane(xy, t=t, E=18000.0, nu=0.3)
+        if _close(k, ref):
+            continue
+        if _close(k, ref * 4 * area**2):
+            out.append("`cst_k` is (2A)² too large: the entries of B are the side projections divided by 2A")
+        elif _close(k, ref / t):
+            out.append("`cst_k` leaves out the thickness: K = t·A·BᵀDB")
+        elif _close(k, ref / area):
+            out.append("`cst_k` leaves out the area: K = t·A·BᵀDB")
+        else:
+            out.append("`cst_k` is not the CST's stiffness t·A·BᵀDB with the plane-stress D = E/(1−ν²)[[1, ν, 0], "
+                       "[ν, 1, 0], [0, 0, (1−ν)/2]]")
+        break
+    return out
+
+
+@_exercise("2.4", 2, "path_linear, path_sqrt (mm, shape (5,): the strip's thickness at the start, 0.5 mm, and "
+           "after each of four updates, by the linear rule and by the square-root rule, unsnapped)",
+           ("path_linear", "path_sqrt"))
+def _ex_2_4(ns, values):
+    lin, sq = _array("path_linear", ns["path_linear"], (5,)), _array("path_sqrt", ns["path_sqrt"], (5,))
+    if not values:
+        return []
+
+    def path(exponent, snap=False):
+        t, out = 0.5, [0.5]
+        for _ in range(4):
+            t = t * (end_loaded_strip(t, E=18000.0)[0] / TARGET) ** exponent
+            t = PAPER.shell_thickness.snap([t])[0] if snap else t
+            out.append(t)
+        return np.array(out)
+
+    out, e0 = [], end_loaded_strip(0.5, E=18000.0)[0]
+    for name, got, p in (("path_linear", lin, 1.0), ("path_sqrt", sq, 0.5)):
+        ref = path(p)
+        if _close(got, ref):
+            continue
+        if _close(got, path(1.5 - p)):
+            out.append(f"`{name}` follows the {'square-root' if p == 1 else 'linear'} rule: the linear rule is "
+                       "t·ε/εt, the square-root rule t·(ε/εt)^½")
+        elif _close(got[1], 0.5 * (e0 * 1e6 / TARGET) ** p):
+            out.append(f"`{name}` grew by a million: ε/εt with both strains as strains (1250e-6), not ε in µε")
+        elif _close(got[1:], path(p, snap=True)[1:], rtol=1e-9) and not _close(got, ref):
+            out.append(f"`{name}` is snapped to sections: this exercise applies the rule by hand, unsnapped")
+        else:
+            out.append(f"`{name}` is not the thickness path t(i+1) = t(i)(ε(i)/εt)^p from 0.5 mm, E = 18,000 MPa, "
+                       "m = 2 N·mm/mm")
+    return out
+
+
+# --- chapter 4: the femur model -------------------------------------------------------------------
+
+def _model(key, ns):
+    """The chapter's femur model (``model``, from femur.build_model()) the answer is about."""
+    model = ns.get("model")
+    if model is None or not hasattr(model, "bars") or not hasattr(model, "nodes"):
+        raise AnswerError(f"Exercise {key}: `model` is not the chapter's femur model: run the chapter from the top "
+                          "(model = femur.build_model()) before the exercise")
+    return model
+
+
+@_exercise("4.1", 2, "bars_predicted (the number of bars predicted from the node count and the mean "
+           "connectivity alone)", ("bars_predicted",))
+def _ex_4_1(ns, values):
+    got = _array("bars_predicted", ns["bars_predicted"], ())
+    if not values:
+        return []
+    from ...method.network import connectivity
+
+    model = _model("4.1", ns)
+    m = len(model.bars)
+    n_c = len(model.nodes) * connectivity(model.bars, len(model.nodes)).mean()
+    if abs(got - m) < 0.5:          # the prediction n·c̄/2 is exact up to the round-off of the mean
+        return []
+    if abs(got - n_c) < 1:
+        return ["`bars_predicted` is n·c̄: every bar has two ends, so it is counted at both nodes; halve it"]
+    if abs(got - len(model.nodes) * 16) < 1:
+        return ["`bars_predicted` is n·k, the picks: a pair of nodes that pick each other is one bar, and the "
+                "mean connectivity counts it so; use n·c̄/2"]
+    return ["`bars_predicted` is not n·c̄/2 of the model's nodes and mean connectivity"]
+
+
+@_exercise("4.2", 2, "bars_8 (the bars of the 8-nearest-neighbour network of the model's nodes), "
+           "min_connectivity_8 (its smallest connectivity)", ("bars_8", "min_connectivity_8"))
+def _ex_4_2(ns, values):
+    got, low = _array("bars_8", ns["bars_8"], ()), _array("min_connectivity_8", ns["min_connectivity_8"], ())
+    if not values:
+        return []
+    from ...method.network import connectivity
+
+    model = _model("4.2", ns)
+    bars8 = knn_bars(model.nodes, 8)
+    out = []
+    if got == len(bars8):
+        pass
+    elif got == 8 * len(model.nodes):
+        out.append("`bars_8` is n·8, the picks: a pair of nodes that pick each other is one bar")
+    elif abs(got - len(model.bars) / 2) < 1:
+        out.append("`bars_8` is half the 16-neighbour count: the share of mutual picks changes with k, "
+                   "build the network with knn_bars(model.nodes, 8) and count")
+    else:
+        out.append("`bars_8` is not len(knn_bars(model.nodes, 8))")
+    if low != connectivity(bars8, len(model.nodes)).min():
+        out.append("`min_connectivity_8` is not the smallest connectivity of the 8-neighbour network: every "
+                   "node keeps at least the 8 it picked")
+    return out
+
+
+@_exercise("4.3", 2, "bars_lost (how many fewer bars the network of the internal nodes has than the model), "
+           "joint_nodes_with_bar (the joint-contact nodes that keep a trabecular bar)",
+           ("bars_lost", "joint_nodes_with_bar"))
+def _ex_4_3(ns, values):
+    lost, kept = _array("bars_lost", ns["bars_lost"], ()), _array("joint_nodes_with_bar", ns["joint_nodes_with_bar"], ())
+    if not values:
+        return []
+    model = _model("4.3", ns)
+    interior = np.setdiff1d(np.arange(len(model.nodes)), model.surface_nodes)
+    internal = interior[knn_bars(model.nodes[interior], 16)]
+    jcf = model.load_groups["joint_contact"]
+    out = []
+    ref_lost = len(model.bars) - len(internal)
+    if lost == ref_lost:
+        pass
+    elif lost == len(internal):
+        out.append("`bars_lost` is the count of the internal network itself: give how many fewer bars it has")
+    elif lost == -ref_lost:
+        out.append("`bars_lost` has the wrong sign: the model loses bars, a positive number")
+    elif lost == np.sum(np.any(np.isin(model.bars, model.surface_nodes), axis=1)):
+        out.append("`bars_lost` counts the model's bars that touch the surface: the internal nodes pick their 16 "
+                   "nearest neighbours among themselves, a new network (knn_bars(model.nodes[interior], 16)), not "
+                   "the old one with surface bars dropped")
+    else:
+        out.append("`bars_lost` is not the difference in bar count, len(model.bars) − len(internal network)")
+    if kept != np.isin(jcf, internal.ravel()).sum():
+        out.append("`joint_nodes_with_bar` is not the count of model.load_groups['joint_contact'] nodes in the "
+                   "internal network: the joint force acts on surface nodes")
+    return out
+
+
+# --- chapter 6: the converged femur ---------------------------------------------------------------
+
+def _run(key, ns, names=("result",)):
+    """The chapter's converged run (``result``, and ``nodes``, ``bars``, ``lm`` where asked) the answer reads."""
+    missing = [n for n in names if n not in ns]
+    if missing:
+        raise AnswerError(f"Exercise {key}: {', '.join(f'`{n}`' for n in missing)} not defined: run the chapter "
+                          "from the top (it reads the converged run with load_run) before the exercise")
+    return [ns[n] for n in names]
+
+
+@_exercise("6.1", 2, "volume_share_at_min (the share, 0–1, of the trabecular volume in the effective bars at the "
+           "minimum radius)", ("volume_share_at_min",))
+def _ex_6_1(ns, values):
+    from ...method.adaptation import trabecular_volume
+
+    got = _array("volume_share_at_min", ns["volume_share_at_min"], ())
+    if not values:
+        return []
+    (result,) = _run("6.1", ns)
+    par, sec = result.params, result.bar_sections[-1]
+    at_min = (sec == 0)
+    r_without = np.where(at_min, par.near_zero_radius, result.bar_radius)
+    total = trabecular_volume(result.bar_radius, result.bar_length, par)
+    ref = 1 - trabecular_volume(r_without, result.bar_length, par) / total
+    if _close(got, ref, rtol=1e-6):
+        return []
+    eff = sec != -1
+    if _close(got, at_min.sum() / eff.sum(), rtol=1e-6):
+        return ["`volume_share_at_min` is the share of the bars: weigh each bar by its volume πr²L, and the "
+                "thinnest bars weigh least"]
+    r_eff = np.where(eff, result.bar_radius, 0.0)
+    if _close(got, np.sum((r_eff * result.bar_length)[at_min]) / np.sum(r_eff * result.bar_length), rtol=1e-6):
+        return ["`volume_share_at_min` weighs the bars by r·L: a bar's volume goes with its area, πr², not its radius"]
+    if _close(got, 100 * ref, rtol=1e-6):
+        return ["`volume_share_at_min` is in per cent: give the share as a fraction between 0 and 1"]
+    return ["`volume_share_at_min` is not 1 − V(without the minimum-radius bars)/V: set their radius to "
+            "par.near_zero_radius and recompute trabecular_volume"]
+
+
+@_exercise("6.2", 2, "removed_300 (the effective bars one more update of the converged femur removes with the "
+           "resorption strain at 300 µε)", ("removed_300",))
+def _ex_6_2(ns, values):
+    got = _array("removed_300", ns["removed_300"], ())
+    if not values:
+        return []
+    (result,) = _run("6.2", ns)
+    par, sec = result.params, result.bar_sections[-1]
+    eff = sec != -1
+
+    def removed(strain):
+        p = par.replace(mechanostat=Mechanostat(resorption_strain=strain))
+        nxt = p.bar_radius.section_index(update_bar_radius(result.bar_radius, result.bar_strain, p))
+        return int(np.sum(eff & (nxt == -1))), int(np.sum(nxt == -1))
+
+    ref, with_removed = removed(300e-6)
+    if got == ref:
+        return []
+    if got == removed(par.mechanostat.resorption_strain)[0] and ref != got:
+        return ["`removed_300` is the count at the paper's 250 µε: give update_bar_radius the parameters with "
+                "Mechanostat(resorption_strain=300e-6)"]
+    if got == with_removed:
+        return ["`removed_300` counts the bars already removed too: count the effective bars (section ≠ −1) "
+                "that the update removes"]
+    if got == int(np.sum(sec == 0)):
+        return ["`removed_300` is every bar at the minimum radius: only those strained below 300 µε go"]
+    return ["`removed_300` is not the effective bars at section −1 after update_bar_radius with 300 µε"]
+
+
+def shuffled_head(result, nodes, bars, lm, seed=1):
+    """Exercise 6.3's femur: the head's effective bar volumes and strains dealt out at random once.
+
+    Returns (area, strain, in_head): the bars' areas (mm², volume over length), strains and head mask.
+    """
+    mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
+    in_head = np.linalg.norm(mids - np.asarray(lm["head_centre"]), axis=1) < lm["head_radius"]
+    idx = np.flatnonzero(in_head)
+    perm = idx[np.random.default_rng(seed).permutation(idx.size)]
+    eff = result.bar_sections[-1] != -1
+    v = np.where(eff, bar_area(result.bar_radius) * result.bar_length, 0.0)
+    e = np.asarray(result.bar_strain, float).copy()
+    v[idx], e[idx] = v[perm], e[perm]
+    return v / result.bar_length, e, in_head
+
+
+@_exercise("6.3", 2, "angle_shuffled (degrees: the mean angle of the compressive group to the joint force in the "
+           "head shuffled once with seed 1), null_min_shuffled (degrees: the smallest angle of its null model, "
+           "20 shuffles)", ("angle_shuffled", "null_min_shuffled"))
+def _ex_6_3(ns, values):
+    from ...femur import TABLE1
+    from ...results.anatomy import bar_groups_null
+
+    angle, low = _array("angle_shuffled", ns["angle_shuffled"], ()), _array("null_min_shuffled", ns["null_min_shuffled"], ())
+    if not values:
+        return []
+    result, nodes, bars, lm = _run("6.3", ns, ("result", "nodes", "bars", "lm"))
+    area, strain, in_head = shuffled_head(result, nodes, bars, lm)
+    gs = bar_groups_null(nodes, bars, area, strain, region=in_head, reference=TABLE1["joint_contact"], shuffles=20)
+    ref, ref_low = gs["observed"]["compression"]["mean_angle_deg"], gs["null_angles_deg"]["compression"].min()
+    out = []
+    # 1e-6: the same seeds give the same bars; an angle from an eigenvector is exact far below that
+    if not _close(angle, ref):
+        eff = result.bar_sections[-1] != -1
+        unshuffled = bar_groups_null(nodes, bars, np.where(eff, bar_area(result.bar_radius), 0.0),
+                                     result.bar_strain, region=in_head, reference=TABLE1["joint_contact"],
+                                     shuffles=1)["observed"]["compression"]["mean_angle_deg"]
+        if _close(angle, unshuffled):
+            out.append("`angle_shuffled` is the converged femur's own angle: deal the head's (volume, strain) "
+                       "pairs out at random first, np.random.default_rng(1).permutation")
+        elif _close(angle, gs["observed"]["tension"]["mean_angle_deg"]):
+            out.append("`angle_shuffled` is the tensile group's angle: compression is the negative strain")
+        else:
+            out.append("`angle_shuffled` is not gs['observed']['compression']['mean_angle_deg'] of the shuffled head")
+    if not _close(low, ref_low):
+        out.append("`null_min_shuffled` is not the smallest of gs['null_angles_deg']['compression'] (20 shuffles)")
+    return out
+
+
+@_exercise("6.4", 2, "sections_compression, sections_tension (the bar sections given to the renderer: the "
+           "converged sections with the bars of the other sign set to NEAR_ZERO)",
+           ("sections_compression", "sections_tension"))
+def _ex_6_4(ns, values):
+    from ...method.mechanostat import NEAR_ZERO
+
+    (result,) = _run("6.4", ns)
+    n = len(result.bar_strain)
+    comp, tens = (_array(k, ns[k], (n,)) for k in ("sections_compression", "sections_tension"))
+    if not values:
+        return []
+    s, e = result.bar_sections[-1], result.bar_strain
+    ref_c, ref_t = np.where(e <= 0, s, NEAR_ZERO), np.where(e > 0, s, NEAR_ZERO)
+    out = []
+    if np.array_equal(comp, ref_t) and np.array_equal(tens, ref_c):
+        return ["`sections_compression` and `sections_tension` are swapped: compression is the negative strain "
+                "(result.bar_strain ≤ 0), extension positive"]
+    for name, got, ref, keep in (("sections_compression", comp, ref_c, e <= 0), ("sections_tension", tens, ref_t, e > 0)):
+        if np.array_equal(got, ref):
+            continue
+        if np.array_equal(got, np.where(keep, s, 0)):
+            out.append(f"`{name}` sets the other bars to section 0, the minimum radius: hide them with NEAR_ZERO")
+        else:
+            out.append(f"`{name}` is not np.where(keep, result.bar_sections[-1], NEAR_ZERO)")
+    if not out and not np.all((comp == NEAR_ZERO) | (tens == NEAR_ZERO)):
+        out.append("the two pictures share bars: the masks strain ≤ 0 and strain > 0 split them")
+    return out
+
+
+def crossing_angles(nodes, bars, force, volume):
+    """Angle (degrees, 0–90) between the main tie and the main strut direction at every node both reach,
+    and the smaller of the two families' volumes there (mm³, the weight)."""
+    d = nodes[bars[:, 1]] - nodes[bars[:, 0]]
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    family = (np.asarray(force) < 0).astype(int)                 # 0: tie, 1: strut
+    T = np.zeros((2, len(nodes), nodes.shape[1], nodes.shape[1]))
+    V = np.zeros((2, len(nodes)))
+    for end in (0, 1):
+        np.add.at(T, (family, bars[:, end]), volume[:, None, None] * d[:, :, None] * d[:, None, :])
+        np.add.at(V, (family, bars[:, end]), volume)
+    both = (V > 0).all(axis=0)
+    main = np.linalg.eigh(T[:, both])[1][..., -1]
+    cos = np.abs(np.einsum("ij,ij->i", main[0], main[1]))
+    return np.degrees(np.arccos(np.clip(cos, 0.0, 1.0))), V[:, both].min(axis=0)
+
+
+@_exercise("6.5", 2, "mean_crossing (degrees: the weighted mean crossing angle of the proximal femur's ties and "
+           "struts above the minimum radius, z > −60 mm), null_crossing (degrees: the same with the signs dealt "
+           "at random, seed 0)", ("mean_crossing", "null_crossing"))
+def _ex_6_5(ns, values):
+    mean, null = _array("mean_crossing", ns["mean_crossing"], ()), _array("null_crossing", ns["null_crossing"], ())
+    if not values:
+        return []
+    result, nodes, bars = _run("6.5", ns, ("result", "nodes", "bars"))
+    mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
+
+    def measure(proximal, signs_seed=None, weighted=True):
+        v = (bar_area(result.bar_radius) * result.bar_length)[proximal]
+        e = result.bar_strain[proximal]
+        if signs_seed is not None:
+            e = e * np.random.default_rng(signs_seed).permutation(np.sign(e))
+        a, w = crossing_angles(nodes, bars[proximal], e, v)
+        return np.average(a, weights=w) if weighted else a.mean()
+
+    proximal = (result.bar_sections[-1] > 0) & (mids[:, 2] > -60.0)
+    out = []
+    if _close(mean, measure(proximal)):
+        pass
+    elif _close(mean, measure(proximal, weighted=False)):
+        out.append("`mean_crossing` is the plain mean over nodes: weigh each node by the smaller family's volume")
+    elif _close(mean, measure((result.bar_sections[-1] >= 0) & (mids[:, 2] > -60.0))):
+        out.append("`mean_crossing` keeps the bars at the minimum radius: take the sections above 0")
+    else:
+        out.append("`mean_crossing` is not the weighted mean of crossing_angles over the proximal bars")
+    if not _close(null, measure(proximal, signs_seed=0)):
+        out.append("`null_crossing` is not the weighted mean with the signs permuted by "
+                   "np.random.default_rng(0).permutation(np.sign(strain))")
+    return out
+
+
+# --- chapter 7: convergence -----------------------------------------------------------------------
+
+def _coarse_femur(key, ns):
+    model = ns.get("model")
+    if model is None or not hasattr(model, "structure"):
+        raise AnswerError(f"Exercise {key}: `model` is not the chapter's coarse femur: run the chapter from the top "
+                          "(model = build_model(edge=12.0)) before the exercise")
+    return model
+
+
+@_exercise("7.1", 2, "iterations_paper, iterations_strict (the coarse femur's iterations with the paper's test, "
+           "99 %, and with 99.5 % of the bars and shells keeping their section)",
+           ("iterations_paper", "iterations_strict"))
+def _ex_7_1(ns, values):
+    paper, strict = _array("iterations_paper", ns["iterations_paper"], ()), _array("iterations_strict", ns["iterations_strict"], ())
+    if not values:
+        return []
+    model = _coarse_femur("7.1", ns)
+    ref = adapt(model.structure(), PAPER, progress=False).iterations
+    ref_strict = adapt(model.structure(), PAPER.replace(unchanged_fraction=0.995), progress=False).iterations
+    out = []
+    if paper != ref:
+        out.append("`iterations_paper` is not res.iterations of the coarse femur with the paper's parameters")
+    if strict == ref_strict:
+        pass
+    elif strict < ref:
+        out.append("`iterations_strict` is below the paper's count: the states do not depend on the test, and a "
+                   "state that passes 99.5 % passes 99 %, so the stricter test cannot stop earlier")
+    else:
+        out.append("`iterations_strict` is not the iterations of adapt with PAPER.replace(unchanged_fraction=0.995)")
+    return out
+
+
+def coarse_trabecular_volume(model, params, radius=None) -> float:
+    """The trabecular volume (mm³) of the femur ``model`` adapted with ``params`` from ``radius`` (mm)."""
+    from ...results.summary import femur_summary
+
+    r = adapt(model.structure(), params, radius, progress=False)
+    return femur_summary(model.nodes, model.bars, model.shells, model.landmarks, r)["trabecular_volume_mm3"]
+
+
+@_exercise("7.2", 2, "gap_paper, gap_narrow (the coarse femur's trabecular volume started at 1.0 mm over the one "
+           "started at 0.1 mm, with the paper's lazy zone and with 1240–1260 µε, max_iterations 150)",
+           ("gap_paper", "gap_narrow"))
+def _ex_7_2(ns, values):
+    paper, narrow = _array("gap_paper", ns["gap_paper"], ()), _array("gap_narrow", ns["gap_narrow"], ())
+    if not values:
+        return []
+    model = _coarse_femur("7.2", ns)
+    tight = PAPER.replace(mechanostat=Mechanostat(lazy_zone=(1240e-6, 1260e-6)), max_iterations=150)
+    out = []
+    for name, got, p in (("gap_paper", paper, PAPER), ("gap_narrow", narrow, tight)):
+        ref = coarse_trabecular_volume(model, p, 1.0) / coarse_trabecular_volume(model, p, 0.1)
+        # 1e-6: two converged runs' volumes, each a sum over the same sections
+        if _close(got, ref):
+            continue
+        if _close(got, 1 / ref):
+            out.append(f"`{name}` is upside down: the volume started at 1.0 mm over the one started at 0.1 mm")
+        else:
+            out.append(f"`{name}` is not V(start 1.0 mm)/V(start 0.1 mm) of the trabecular volume"
+                       + (": the narrow zone is Mechanostat(lazy_zone=(1240e-6, 1260e-6)), with max_iterations=150"
+                          if name == "gap_narrow" else ""))
+    return out
+
+
+# --- chapter 0: the definitions ---------------------------------------------------------------------
+
+#: section 0.3's cubic lattice (mm) and the paper's femoral-head BV/TV
+LATTICE_SPACING, HEAD_BVTV = 4.5, 0.534
+
+
+@_exercise("0.1", 2, "r_needed (mm: the strut radius of the 4.5 mm cubic lattice whose BV/TV is the head's 0.534)",
+           ("r_needed",))
+def _ex_0_1(ns, values):
+    r = _array("r_needed", ns["r_needed"], ())
+    if not values:
+        return []
+    s, b = LATTICE_SPACING, HEAD_BVTV
+    ref = s * np.sqrt(b / (3 * np.pi))          # BV/TV = 3πr²/s²: three struts of length s per cell of s³
+    if _close(r, ref):
+        return []
+    if _close(r, s * np.sqrt(b / np.pi)):
+        return ["`r_needed` counts one strut per cell: a cubic cell holds three struts of length s (x, y, z), "
+                "BV/TV = 3πr²/s²"]
+    if _close(r, s * s * b / (3 * np.pi)) or _close(r, s * b / (3 * np.pi)):
+        return ["`r_needed` solves for r as if BV/TV grew like r: it grows like the area, r², so take the square root"]
+    if _close(r, 2 * ref):
+        return ["`r_needed` is the diameter: the radius is half of it"]
+    return ["`r_needed` is not the radius with 3πr²/s² = 0.534 at s = 4.5 mm"]
+
+
+@_exercise("0.2", 2, "radii_next (mm, shape (3,): the next radius of the 0.5 mm bar at 2000 µε, the 0.5 mm bar at "
+           "1200 µε and the minimum-radius bar at 200 µε)", ("radii_next",))
+def _ex_0_2(ns, values):
+    got = _array("radii_next", ns["radii_next"], (3,))
+    if not values:
+        return []
+    lim = PAPER.bar_radius
+    radius, strain = np.array([0.5, 0.5, lim.minimum]), np.array([2000e-6, 1200e-6, 200e-6])
+    ref = update_bar_radius(radius, strain, PAPER)
+    if _close(got, ref):
+        return []
+    out = []
+    if _close(got, update_bar_radius(radius, strain * 1e6, PAPER)) or np.all(got == lim.maximum):
+        return ["`radii_next` sits at the maximum radius: the strains are 2000e-6 (a strain), not 2000 (µε)"]
+    first = got[0]
+    if _close(first, lim.snap([0.5 * 2000 / 1250])[0]) or _close(first, lim.snap([lim.snap([0.5])[0] * 1.6])[0]):
+        out.append("the first bar grew by ε/εt = 1.6, as the area does: its radius grows by √1.6")
+    elif not _on_section(first, lim) and abs(first - ref[0]) <= 2 * lim.step:
+        out.append("the first bar's radius is not on a section: snap it to the nearest of the 256 sections")
+    elif not _close(first, ref[0]):
+        out.append("the first bar's radius is not √(2000/1250) times its section, snapped")
+    if not _close(got[1], ref[1]):
+        out.append("the second bar changed: 1200 µε lies in the lazy zone (1000–1500 µε), where nothing changes"
+                   if not _close(got[1], 0.5 * np.sqrt(1200 / 1250), rtol=1e-2) else
+                   "the second bar was scaled: 1200 µε lies in the lazy zone, where nothing changes")
+    if not _close(got[2], ref[2]):
+        out.append("the third bar stays at the minimum radius: at the minimum and below 250 µε a bar is removed, "
+                   "it gets the near-zero radius (PAPER.bar_radius.near_zero)"
+                   if _close(got[2], lim.minimum) else "the third bar is not the near-zero radius of a removed bar")
+    return out
+
+
+def neck_masks(model):
+    """(bars, shells) of ``model`` whose midpoints lie in the femoral neck: within half a head radius of the
+    neck centre along the neck axis, 1.2 head radii from the axis, outside the head."""
+    L = model.landmarks
+    nd, nc, hr = np.asarray(L["neck_direction"]), np.asarray(L["neck_centre"]), L["head_radius"]
+
+    def inside(points):
+        rel = points - nc
+        return ((np.abs(rel @ nd) < 0.5 * hr) & (np.linalg.norm(np.cross(rel, nd), axis=1) < 1.2 * hr)
+                & (np.linalg.norm(points - np.asarray(L["head_centre"]), axis=1) > hr))
+
+    return inside(model.nodes[model.bars].mean(axis=1)), inside(model.nodes[model.shells].mean(axis=1))
+
+
+def neck_bone(model, angle_deg, effective_only=True):
+    """(trabecular, cortical) bone (mm³) in the neck of ``model`` adapted with the joint-contact forces turned
+    by ``angle_deg`` about the y axis (the coronal plane), the muscle forces as they are."""
+    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+    R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    rows = np.isin(model.load_nodes, model.load_groups["joint_contact"])
+    F = np.array(model.load_forces, dtype=float)
+    F[rows] = F[rows] @ R.T
+    st = model.structure()
+    st.clear_loads()
+    st.add_load(model.load_nodes, F)
+    r = adapt(st, PAPER, progress=False)
+    bars, shells = neck_masks(model)
+    keep = bars & (r.effective if effective_only else True)
+    return (float(np.sum((bar_area(r.bar_radius) * r.bar_length)[keep])),
+            float(np.sum((r.shell_thickness * r.shell_area)[shells])))
+
+
+@_exercise("7.3", 2, "neck_trabecular, neck_cortical (mm³, shape (2,): the quick femur's effective-bar and shell "
+           "volume in the neck, Table 1's joint force as it is and turned by +40° in the coronal plane)",
+           ("neck_trabecular", "neck_cortical"))
+def _ex_7_3(ns, values):
+    trab, cort = _array("neck_trabecular", ns["neck_trabecular"], (2,)), _array("neck_cortical", ns["neck_cortical"], (2,))
+    if not values:
+        return []
+    model = ns.get("quick")
+    if model is None or not hasattr(model, "load_groups"):
+        raise AnswerError("Exercise 7.3: `quick` is not the chapter's quick femur: run the chapter from the top "
+                          "(quick = models[QUICK_EDGE]) before the exercise")
+    ref = np.array([neck_bone(model, a) for a in (0.0, 40.0)])
+    # 1e-6: two adapted runs' sums over the same elements
+    if _close(trab, ref[:, 0]) and _close(cort, ref[:, 1]):
+        return []
+    out = []
+    if _close(trab[0], ref[0, 0]) and _close(cort[0], ref[0, 1]):
+        minus = neck_bone(model, -40.0)
+        if _close(trab[1], minus[0]) and _close(cort[1], minus[1]):
+            return ["the turned joint force went the wrong way: +40° about y, R = [[cos, 0, sin], [0, 1, 0], "
+                    "[−sin, 0, cos]], brings it nearly along the neck axis"]
+    if not _close(trab, ref[:, 0]):
+        every = np.array([neck_bone(model, a, effective_only=False)[0] for a in (0.0, 40.0)])
+        out.append("`neck_trabecular` counts the removed bars too: sum over r.effective & neck bars"
+                   if _close(trab, every) else
+                   "`neck_trabecular` is not Σ πr²L of the effective bars whose midpoints lie in the neck")
+    if not _close(cort, ref[:, 1]):
+        out.append("`neck_cortical` is not Σ t·area of the shells whose midpoints lie in the neck")
     return out
