@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from femurbook import Structure
-from femurbook.method.mechanostat import PAPER
-from femurbook.method.record import HISTORY_COLUMNS, _record
+from femurbook.method.mechanostat import PAPER, convergence
+from femurbook.method.observers import Timer
+from femurbook.method.record import HISTORY_COLUMNS, TIMING_COLUMNS, _record, response
 
 EPS = Fraction(2) ** -52  # the unit round-off of double precision, ε
 
@@ -104,6 +105,14 @@ def fake_result(bar_strain, shell_strain, displacement, rotation):
                            residual=2e-15, residual_bound=1e-13, timings={"assembly": 0.5})
 
 
+def history_row(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, kind="bars"):
+    """The row the loop records for a single-case state: the record, its convergence test, the response."""
+    test = None if prev_radius is None else convergence(prev_radius, radius, prev_thickness, thickness, params)
+    row = _record(i, r, radius, thickness, test, lengths, areas, params, kind)
+    row.update(response([loads], [r]))
+    return row
+
+
 def test_history_row_by_hand():
     """21 effective bars with |ε| = 100, 200, … 2100 µε (shuffled, signs mixed) and two removed
     bars with huge strains; 5 shells. np.percentile's linear rule on 21 sorted values puts
@@ -130,8 +139,7 @@ def test_history_row_by_hand():
     r = fake_result(bar_strain, shell_strain, displacement, rotation)
     prev_radius = radius.copy()
     prev_radius[0] = 2.0  # one bar of 23 changed section, none of the shells
-    row = _record(3, r, radius, thickness, prev_radius, thickness.copy(), lengths, areas, loads, PAPER,
-                  t_solve=0.25, t_wall=7.0)
+    row = history_row(3, r, radius, thickness, prev_radius, thickness.copy(), lengths, areas, loads, PAPER)
 
     assert row["iteration"] == 3
     assert row["effective_bars"] == 21
@@ -159,17 +167,18 @@ def test_history_row_by_hand():
     assert row["compliance_Nmm"] == pytest.approx(30.0 - 12.0 + 2.0, rel=1e-15)
     assert row["max_displacement_mm"] == 6.0
     assert row["residual"] == 2e-15 and row["residual_bound"] == 1e-13
-    assert row["solve_time_s"] == 0.25 and row["wall_time_s"] == 7.0
-    assert row["assembly_time_s"] == 0.5
-    assert np.isnan(row["factor_time_s"])  # a timing the solve did not report
-    assert set(row) <= set(HISTORY_COLUMNS)
+    assert set(row) <= set(HISTORY_COLUMNS) - set(TIMING_COLUMNS)  # the timings are the Timer's
+    timed = Timer().solve(lambda structure: (r, {}))(None)[1]
+    assert timed["assembly_time_s"] == 0.5
+    assert np.isnan(timed["factor_time_s"])  # a timing the solve did not report
+    assert set(timed) == set(TIMING_COLUMNS) - {"update_time_s", "checkpoint_time_s"}
 
 
 def test_first_history_row_has_no_change_columns():
     """State 0 has nothing to compare with: the change columns are NaN, not converged."""
     r = fake_result([1e-3, -2e-3], [5e-4], np.ones((2, 3)), np.zeros((2, 3)))
-    row = _record(0, r, np.array([0.1, 0.1]), np.array([1.0]), None, None, np.ones(2), np.ones(1),
-                  np.zeros((2, 6)), PAPER, 0.0, 0.0)
+    row = history_row(0, r, np.array([0.1, 0.1]), np.array([1.0]), None, None, np.ones(2), np.ones(1),
+                  np.zeros((2, 6)), PAPER)
     assert np.isnan(row["bars_unchanged"]) and np.isnan(row["shells_unchanged"])
     assert np.isnan(row["effective_change"]) and row["converged"] is False
     assert row["max_displacement_mm"] == pytest.approx(math.sqrt(3), rel=1e-15)
@@ -357,8 +366,8 @@ def test_history_row_follows_its_own_parameters():
     r = fake_result([1e-2, 1100e-6, -1200e-6, 3000e-6], [1e-3, 2e-3], np.zeros((2, 3)), np.zeros((2, 3)))
     thickness = np.array([1.0, 2.0])
     prev_thickness = np.array([1.0, 4.0])  # one of the two shells changed section
-    row = _record(1, r, radius, thickness, radius.copy(), prev_thickness, np.ones(4), np.ones(2), np.zeros((2, 6)),
-                  params, 0.0, 0.0)
+    row = history_row(1, r, radius, thickness, radius.copy(), prev_thickness, np.ones(4), np.ones(2), np.zeros((2, 6)),
+                  params)
     assert row["effective_bars"] == 3 and row["effective_fraction"] == 0.75
     assert row["trabecular_volume_mm3"] == pytest.approx(math.pi * (0.04 + 4.0 + 4.0), rel=1e-13)
     assert row["shells_unchanged"] == 0.5 and row["bars_unchanged"] == 1.0
@@ -370,15 +379,15 @@ def test_history_row_follows_its_own_parameters():
 
 def test_history_row_without_bars_or_without_shells():
     none = fake_result(np.zeros(0), [5e-4], np.ones((2, 3)), np.zeros((2, 3)))
-    row = _record(0, none, np.zeros(0), np.array([1.0]), None, None, np.zeros(0), np.ones(1), np.zeros((2, 6)),
-                  PAPER, 0.0, 0.0)
+    row = history_row(0, none, np.zeros(0), np.array([1.0]), None, None, np.zeros(0), np.ones(1), np.zeros((2, 6)),
+                  PAPER)
     assert row["effective_bars"] == 0 and np.isnan(row["effective_fraction"])
     assert all(np.isnan(row[f"bar_strain_{q}"]) for q in ("p05", "p50", "p95", "max"))
     assert np.isnan(row["bars_in_lazy_zone"]) and row["trabecular_volume_mm3"] == 0.0
     assert row["shell_strain_max"] == pytest.approx(5e-4, rel=1e-15)
     bare = fake_result([1e-3], np.zeros(0), np.ones((2, 3)), np.zeros((2, 3)))
-    row = _record(0, bare, np.array([0.1]), np.zeros(0), None, None, np.ones(1), np.zeros(0), np.zeros((2, 6)),
-                  PAPER, 0.0, 0.0)
+    row = history_row(0, bare, np.array([0.1]), np.zeros(0), None, None, np.ones(1), np.zeros(0), np.zeros((2, 6)),
+                  PAPER)
     assert all(np.isnan(row[f"shell_strain_{q}"]) for q in ("p05", "p50", "p95", "max"))
     assert row["bar_strain_max"] == pytest.approx(1e-3, rel=1e-15) and row["cortical_volume_mm3"] == 0.0
 
@@ -386,8 +395,8 @@ def test_history_row_without_bars_or_without_shells():
 def test_history_row_of_beams_reads_the_beam_stimulus():
     r = fake_result(np.zeros(0), np.zeros(0), np.ones((2, 3)), np.zeros((2, 3)))
     r.beam_strain = np.array([-2e-3, 1e-3])
-    row = _record(0, r, np.array([0.1, 0.1]), np.zeros(0), None, None, np.ones(2), np.zeros(0), np.zeros((2, 6)),
-                  PAPER, 0.0, 0.0, kind="beams")
+    row = history_row(0, r, np.array([0.1, 0.1]), np.zeros(0), None, None, np.ones(2), np.zeros(0), np.zeros((2, 6)),
+                  PAPER, kind="beams")
     assert row["bar_strain_max"] == 2e-3 and row["bar_strain_p50"] == pytest.approx(1.5e-3, rel=1e-12)
     assert row["bars_in_lazy_zone"] == 0.5
 

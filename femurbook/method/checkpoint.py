@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import CheckpointError
 from .mechanostat import AdaptationParameters
-from .record import HISTORY_COLUMNS, AdaptationResult, _atomic_savez, _read_npz, _result_from_arrays
+from .record import AdaptationResult, history_arrays, _atomic_savez, _read_npz, _result_from_arrays
 from .states import StatesLog
 
 CHECKPOINT_FORMAT = "femurbook-adaptation-checkpoint-2"
@@ -55,7 +55,7 @@ def _write_checkpoint(path, fingerprint, log: StatesLog, params, rows, states_b,
     new = range(log.rows, len(states_b))
     log.append(np.array([np.concatenate([states_b[j], states_s[j]]) for j in new], dtype=np.int16
                         ).reshape(len(new), m + k))
-    arrays = {f"history_{c}": np.array([row.get(c, np.nan) for row in rows]) for c in HISTORY_COLUMNS}
+    arrays = {f"history_{c}": v for c, v in history_arrays(rows).items()}
     arrays.update(params=np.array(json.dumps(params.to_dict())), bar_strain=last_strain[0],
                   shell_strain=last_strain[1], converged=np.array(converged), bar_count=np.array(m),
                   format=np.array(CHECKPOINT_FORMAT), fingerprint=np.array(fingerprint), **log.index())

@@ -222,42 +222,53 @@ def _percentiles(x: np.ndarray) -> list[float]:
     return [float(p[0]), float(p[1]), float(p[2]), float(x.max())]
 
 
-def _record(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, t_solve, t_wall,
-            kind="bars"):
+def _record(i, r, radius, thickness, test, lengths, areas, params, kind="bars") -> dict:
+    """The history row of state ``i`` from its solve ``r`` and sizes (mm): effective bars, volumes,
+    strain percentiles, the lazy zone's share and ``test``, the state's :class:`Convergence` against
+    the one before (None for state 0). The solve strategy adds its :func:`response`, the observers
+    the timings."""
     eff = effective_bars(radius, params)
     row = dict(iteration=i, effective_bars=int(eff.sum()),
                effective_fraction=float(eff.mean()) if eff.size else np.nan,
                trabecular_volume_mm3=trabecular_volume(radius, lengths, params),
                cortical_volume_mm3=cortical_volume(thickness, areas))
-    if prev_radius is None:
+    if test is None:
         row.update(bars_unchanged=np.nan, shells_unchanged=np.nan, effective_change=np.nan, converged=False)
     else:
-        c = convergence(prev_radius, radius, prev_thickness, thickness, params)
-        row.update(bars_unchanged=c.bars_unchanged, shells_unchanged=c.shells_unchanged,
-                   effective_change=c.effective_change, converged=c.converged)
+        row.update(bars_unchanged=test.bars_unchanged, shells_unchanged=test.shells_unchanged,
+                   effective_change=test.effective_change, converged=test.converged)
     eb = np.abs(_stimulus(r, kind)[eff]) if radius.size else np.zeros(0)
     es = np.abs(r.shell_strain) if thickness.size else np.zeros(0)
     for name, vals in (("bar", eb), ("shell", es)):
         for q, v in zip(("p05", "p50", "p95", "max"), _percentiles(vals)):
             row[f"{name}_strain_{q}"] = v
     row["bars_in_lazy_zone"] = float(params.mechanostat.in_lazy_zone(eb).mean()) if eb.size else np.nan
-    u = np.zeros((len(loads), 6))
-    u[:, : r.displacement.shape[1]] = r.displacement
-    u[:, 3:] = r.rotation
-    row["compliance_Nmm"] = float(np.sum(loads * u))
-    row["max_displacement_mm"] = float(np.linalg.norm(r.displacement, axis=1).max())
-    row["residual"] = float(r.residual)
-    row["residual_bound"] = float(r.residual_bound)
-    row["solve_time_s"] = t_solve
-    row["wall_time_s"] = t_wall
-    for key in ("assembly", "factor", "substitution", "recovery", "pattern", "analysis", "numeric_factor"):
-        row[f"{key}_time_s"] = float(r.timings.get(key, np.nan))
-    return row  # update_time_s and checkpoint_time_s are added by adapt once they are known
+    return row
 
+
+def response(loads, results) -> dict:
+    """The history entries of a state's solve over its load cases (``loads[c]`` (n, 6) N and N·mm,
+    ``results[c]``): the compliance Σ f·u summed over the cases (N·mm), the largest displacement
+    (mm), and the residual and its bound of the case nearest its bound."""
+    compliance = 0.0
+    for f, x in zip(loads, results):
+        u = np.zeros((len(f), 6))
+        u[:, : x.displacement.shape[1]] = x.displacement
+        u[:, 3:] = x.rotation
+        compliance += float(np.sum(f * u))
+    worst = results[0] if len(results) == 1 else max(results, key=lambda x: x.residual / x.residual_bound)
+    return {"compliance_Nmm": compliance,
+            "max_displacement_mm": max(float(np.linalg.norm(x.displacement, axis=1).max()) for x in results),
+            "residual": float(worst.residual), "residual_bound": float(worst.residual_bound)}
+
+
+def history_arrays(rows) -> dict:
+    """The history as one array per column of :data:`HISTORY_COLUMNS` (NaN where a row lacks it)."""
+    return {c: np.array([row.get(c, np.nan) for row in rows]) for c in HISTORY_COLUMNS}
 
 
 def _make_result(params, rows, states_b, states_s, last_strain, converged, lengths, areas) -> AdaptationResult:
-    history = {c: np.array([row.get(c, np.nan) for row in rows]) for c in HISTORY_COLUMNS}
+    history = history_arrays(rows)
     m, k = len(lengths), len(areas)
     return AdaptationResult(
         params=params, history=history,
