@@ -31,6 +31,7 @@ from .checks import MAX_COORDINATE  # noqa: F401 (public here)
 from .elements import BarSet, BeamSet, ShellSet, SolidSet
 from .factor import REFINE_TOL, SingularMatrixError, diagonal, residual_floor
 from .geometry import bar_vectors, triangle_areas
+from .material import E_BONE, NU_BONE
 from .plates import BENDINGS
 from .result import Result, overflow_message, recover
 from .solids import check_tets
@@ -122,7 +123,7 @@ class Structure:
             out.update(solids=len(self.solids), solid_nodes=self.solids.shape[1], solids_sha256=h.hexdigest())
         return out
 
-    def add_bars(self, conn, area, E: float = 18000.0) -> None:
+    def add_bars(self, conn, area, E: float = E_BONE) -> None:
         """Add two-node bars; ``area`` in mm² (scalar or (m,)), ``E`` in MPa (scalar or (m,))."""
         c = checks.connectivity(conn, 2, "bar", self.n_nodes)
         m = len(c)
@@ -137,7 +138,7 @@ class Structure:
         self._assembly = None
 
     def add_shells(
-        self, conn, thickness, E: float = 18000.0, nu: float = 0.3, membrane: str = "opt", bending: str = "dkt"
+        self, conn, thickness, E: float = E_BONE, nu: float = NU_BONE, membrane: str = "opt", bending: str = "dkt"
     ) -> None:
         """Add flat three-node shells; ``thickness`` in mm, ``E`` in MPa, ``nu`` in (−1, 0.5).
 
@@ -173,7 +174,7 @@ class Structure:
         self.bending = bending
         self._assembly = None
 
-    def add_beams(self, conn, radius=None, E: float = 18000.0, nu: float = 0.3, *, area=None) -> None:
+    def add_beams(self, conn, radius=None, E: float = E_BONE, nu: float = NU_BONE, *, area=None) -> None:
         """Add two-node Euler–Bernoulli beams of circular section (:mod:`femurbook.fe.beams`).
 
         Give ``radius`` in mm or ``area`` in mm² (r = √(A/π)), scalar or (m,); ``E`` in

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import GeometryError
+from ..fe.material import E_BONE, NU_BONE
 from . import landmarks as _lm
 from .loads import JCF_NODES, TABLE1, fixed_nodes
 from .meshing import gmsh_session
@@ -63,8 +64,8 @@ class OperatedModel:
     osteotomy: Osteotomy
     load_groups: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
-    E: float = 18000.0
-    nu: float = 0.3
+    E: float = E_BONE
+    nu: float = NU_BONE
 
     @property
     def bar_area(self) -> np.ndarray:

@@ -30,6 +30,9 @@ ADULT_RANGES = {
     "head_diameter": (38.0, 56.0),
     "length": (380.0, 520.0),
 }
+#: the femoral head radius (mm) assumed where a femur's landmarks give none: a typical adult
+#: head, 46 mm across (the LLP26 mean femur's fitted sphere: 22.8 mm)
+HEAD_RADIUS = 23.0
 
 
 def fit_sphere(points):

@@ -38,6 +38,7 @@ from . import shape_model
 from . import surface as _surface
 from .loads import FIX_DISTANCE, apply_loads, check_loads, fixed_nodes
 from ..errors import FemurbookError, GeometryError, ParameterError
+from ..fe.material import E_BONE, NU_BONE
 from ..io import atomic_write, clean_stale_temporaries
 from ..method import mechanostat
 from ..method.network import knn_bars
@@ -61,8 +62,7 @@ DIVISIONS = 12
 K_NEIGHBOURS = 16
 INITIAL_RADIUS = 0.1      # mm
 INITIAL_THICKNESS = 0.1   # mm
-E = 18000.0               # MPa
-NU = 0.3
+E, NU = E_BONE, NU_BONE   # MPa; the paper's bone (femurbook.fe.material)
 
 
 # --------------------------------------------------------------------------- the model

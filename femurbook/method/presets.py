@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ParameterError
+from ..fe.material import E_BONE, NU_BONE
 from .mechanostat import PAPER, AdaptationParameters
 from .sections import SizeLimits
 
@@ -73,7 +74,7 @@ PHILLIPS_2015_SETTINGS = (
     ("stimulus", "largest |axial strain| of a bar, largest |principal strain| of a shell's top and bottom "
      "surfaces, over all load cases", "p. 50, Equations 1 and 2", _SAME + " (stimulus 'max')"),
     ("initial sizes", "radius 0.1 mm, thickness 0.1 mm", "p. 47", _SAME),
-    ("material", "E = 18000 MPa, ν = 0.3, every element", "p. 47 (Turner et al. 1999)", _SAME),
+    ("material", f"E = {E_BONE:g} MPa, ν = {NU_BONE:g}, every element", "p. 47 (Turner et al. 1999)", _SAME),
     ("bars", "every internal node joined to its sixteen nearest neighbours", "p. 47",
      _SAME + " (the same words as the paper's; the package's reading joins every node, book chapter 4)"),
 )

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import GeometryError, ParameterError
+from ..femur.landmarks import HEAD_RADIUS
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,7 @@ def crane_domain(height: float = 60.0, radius: float = 50.0, sweep_deg: float = 
 
 
 def femur_domain(shaft_length: float = 110.0, shaft_width: float = 30.0, neck_shaft_angle_deg: float = 127.0,
-                 offset: float = 42.0, head_radius: float = 23.0, neck_width: float = 30.0,
+                 offset: float = 42.0, head_radius: float = HEAD_RADIUS, neck_width: float = 30.0,
                  fillet: float = 12.0) -> Domain:
     """A parametric coronal outline of a proximal femur (+x medial, +y superior, mm).
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
+from ..fe.material import E_BONE
 from ..fe.structure import Structure
 from ..method.adaptation import adapt
 from ..method.mechanostat import PAPER, Mechanostat, bar_area
@@ -35,7 +36,7 @@ def ground_structure(nodes, domain: Domain, k: int | None = 16, radius: float | 
     return bars[domain.bars_inside(nodes, bars)]
 
 
-def bar_structure(problem: PlaneProblem, bars, area=np.pi * 0.01, E: float = 18000.0,
+def bar_structure(problem: PlaneProblem, bars, area=np.pi * 0.01, E: float = E_BONE,
                   cortex_E: float | None = None):
     """Plane :class:`~femurbook.Structure` of the problem's ``bars``; with ``cortex_E`` the
     mesh outline is added as extra "cortex" bars of modulus ``cortex_E`` (those already in

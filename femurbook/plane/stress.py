@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..fe.geometry import triangle_areas
+from ..fe.material import E_BONE, NU_BONE
 from ..fe.membranes import plane_stress
 from ..fe.structure import Structure
 from .problem import PlaneProblem
@@ -66,7 +67,7 @@ def principal_stresses(stress):
     return c + r, c - r, theta
 
 
-def solve_plane_stress(problem: PlaneProblem, E: float = 18000.0, nu: float = 0.3, thickness: float = 1.0,
+def solve_plane_stress(problem: PlaneProblem, E: float = E_BONE, nu: float = NU_BONE, thickness: float = 1.0,
                        membrane: str = "opt") -> StressField:
     """Continuum plane-stress solution of the problem's mesh with the package's triangular
     membrane: flat shells at z = 0, out-of-plane freedoms (z, rx, ry) fixed everywhere.

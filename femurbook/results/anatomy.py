@@ -14,19 +14,16 @@ import numpy as np
 
 from ..errors import FemurbookError, ParameterError
 from ..fe.geometry import bar_vectors
+from . import regions
 from .measures import (
     as_points, bar_angles, bar_groups, groups_by_sign, inside_points, segment_length_in_sphere, unit_vector,
 )
+from .regions import HEAD_RADIUS, WARDS_PROBE, landmark  # noqa: F401 (landmark: public here)
 
 
-def landmark(landmarks, key, default):
-    """The landmark ``key`` (a float or an array, mm) of a model's landmarks, or ``default``."""
-    v = landmarks.get(key, default) if landmarks is not None else default
-    return np.asarray(v, float) if np.ndim(v) else float(v)
-
-
-def neck_probes(nodes, shells, landmarks, probe: float = 5.0, spacing: float = 2.0) -> np.ndarray:
-    """Probe centres (q, 3) in the neck, in the frontal plane through the head centre and the shaft axis.
+def neck_probes(nodes, shells, landmarks, probe: float = WARDS_PROBE, spacing: float = 2.0) -> np.ndarray:
+    """Probe centres (q, 3) of Ward's region: the neck, in the frontal plane through the head centre
+    and the shaft axis (the probes of the summary's Ward's triangle and of its null model).
 
     The neck is the part of that plane beyond one head radius lateral of the neck centre
     (along the neck axis) and outside the head sphere; a probe is kept where it lies inside
@@ -40,7 +37,7 @@ def neck_probes(nodes, shells, landmarks, probe: float = 5.0, spacing: float = 2
     if not landmarks or "neck_centre" not in landmarks or "neck_direction" not in landmarks:
         return np.zeros((0, 3))
     head = landmark(landmarks, "head_centre", np.zeros(3))
-    head_r = landmark(landmarks, "head_radius", 23.0)
+    head_r = landmark(landmarks, "head_radius", HEAD_RADIUS)
     nc, nd = landmark(landmarks, "neck_centre", None), unit_vector(landmark(landmarks, "neck_direction", None))
     axis = unit_vector(landmark(landmarks, "shaft_direction", np.array([0, 0, 1.0])))
     shaft_pt = landmark(landmarks, "shaft_point", head - [40.0, 0.0, 0.0])
@@ -60,9 +57,10 @@ def neck_probes(nodes, shells, landmarks, probe: float = 5.0, spacing: float = 2
 
 
 def wards_probes(nodes, bars, shells, landmarks, active, probe: float = 4.0):
-    """Probe centres for Ward's triangle and the mask of the bars that can reach them.
+    """Probe centres of a looser Ward's measure and the mask of the bars that can reach them.
 
-    A grid (2.5 mm) of the coronal plane through the head centre, from the head down
+    Not the summary's measure (:func:`neck_probes` is): chapter 6 shows that this one, 4 mm
+    spheres over a wider box, is met by most shuffled structures. A grid (2.5 mm) of the coronal plane through the head centre, from the head down
     three head radii and across to the shaft axis; kept where the point is inside the
     bone, more than ``probe`` + 1 mm from the cortex and outside the head sphere.
     Returns (points (q, 3), mask of ``active`` bars within ``probe`` of their box).
@@ -73,7 +71,7 @@ def wards_probes(nodes, bars, shells, landmarks, active, probe: float = 4.0):
     bars = np.asarray(bars, np.int64)
     shells = np.asarray(shells, np.int64)
     head = landmark(landmarks, "head_centre", np.zeros(3))
-    head_r = landmark(landmarks, "head_radius", 23.0)
+    head_r = landmark(landmarks, "head_radius", HEAD_RADIUS)
     shaft_pt = landmark(landmarks, "shaft_point", np.array([nodes[:, 0].mean(), nodes[:, 1].mean(), 0.0]))
     surf_nodes = np.unique(shells.ravel())
     xs = np.arange(min(shaft_pt[0], 0.0) - 5.0, max(shaft_pt[0], 0.0) + 5.0, 2.5)
@@ -88,10 +86,7 @@ def wards_probes(nodes, bars, shells, landmarks, active, probe: float = 4.0):
     cand = cand[ok]
     if len(cand) == 0:
         return cand, np.zeros(len(bars), bool)
-    lo, hi = cand.min(axis=0) - probe, cand.max(axis=0) + probe
-    a_, b_ = nodes[bars[:, 0]], nodes[bars[:, 1]]
-    near = np.asarray(active, bool) & np.all((np.maximum(a_, b_) >= lo) & (np.minimum(a_, b_) <= hi), axis=1)
-    return cand, near
+    return cand, np.asarray(active, bool) & regions.near_box(nodes, bars, cand, probe)
 
 
 # ------------------------------------------------------------------ null models
@@ -262,21 +257,18 @@ def anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction=N
     eff = result.effective
     area = np.pi * result.bar_radius ** 2
     strain = np.asarray(result.bar_strain, float)
-    head = landmark(landmarks, "head_centre", np.zeros(3))
-    head_r = landmark(landmarks, "head_radius", 23.0)
-    axis = unit_vector(landmark(landmarks, "shaft_direction", np.array([0, 0, 1.0])))
+    f = regions.frame(nodes, landmarks)
+    axis = f.axis
     mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
-    in_head = np.linalg.norm(mids - head, axis=1) < head_r
+    in_head = regions.head(mids, f)
     jcf = unit_vector(load_direction)
     da, fa = margins["angle_deg"], margins["wards_ratio_factor"]
     out = {"shuffles": int(shuffles), "seed": int(seed), "margins": dict(margins)}
 
-    probe = 5.0
+    probe = WARDS_PROBE
     cand = neck_probes(nodes, shells, landmarks, probe)
     if len(cand) >= 3:
-        lo, hi = cand.min(axis=0) - probe, cand.max(axis=0) + probe
-        a_, b_ = nodes[bars[:, 0]], nodes[bars[:, 1]]
-        box = np.all((np.maximum(a_, b_) >= lo) & (np.minimum(a_, b_) <= hi), axis=1)
+        box = regions.near_box(nodes, bars, cand, probe)
         w = density_minimum_null(nodes, bars[box], area[box], cand, probe, active=eff[box], shuffles=shuffles,
                                  seed=seed)
         thr = fa * w["null_min"]
@@ -299,15 +291,10 @@ def anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction=N
 
     out["principal_compressive"] = angle_check(in_head, jcf, "compression", True)
     out["head_tension_across"] = angle_check(in_head, jcf, "tension", False)
-    nd = landmark(landmarks, "neck_direction", None) if landmarks and "neck_direction" in landmarks else None
-    nc = landmark(landmarks, "neck_centre", None) if landmarks and "neck_centre" in landmarks else None
-    if nd is not None and nc is not None:
-        nd = unit_vector(nd)
-        rel = mids - nc
-        neck = ((np.abs(rel @ nd) < 0.5 * head_r) & (np.linalg.norm(np.cross(rel, nd), axis=1) < 0.8 * head_r)
-                & ~in_head)
+    neck = regions.neck(mids, f)
+    if neck is not None:
         out["neck_compression_along_shaft"] = angle_check(neck, axis, "compression", True)
-        out["principal_tensile"] = angle_check(neck, nd, "tension", True)
+        out["principal_tensile"] = angle_check(neck, f.neck_direction, "tension", True)
     else:
         out["neck_compression_along_shaft"] = out["principal_tensile"] = None
     return out

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..femur.landmarks import HEAD_RADIUS
 from ..io import atomic_write
 from . import plots
 
@@ -26,7 +27,7 @@ PNG_OPTIONS = {"pil_kwargs": {"compress_level": 1}}
 
 def slice_limits(landmarks):
     """Plane limits ((x0, x1), (z0, z1)) (mm) of the proximal femur in the coronal plane."""
-    R = float(landmarks.get("head_radius", 23.0))
+    R = float(landmarks.get("head_radius", HEAD_RADIUS))
     gt = np.asarray(landmarks.get("greater_trochanter_lateral", [-3.2 * R, 0, 0]), float)
     return ((min(gt[0], -2.5 * R) - 8.0, R + 8.0), (-4.8 * R, R + 8.0))
 

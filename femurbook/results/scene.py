@@ -24,6 +24,7 @@ import numpy as np
 
 from ..errors import FemurbookError
 from ..fe.geometry import bar_vectors
+from ..femur.landmarks import HEAD_RADIUS
 from ..method.mechanostat import PAPER, AdaptationParameters, effective_sections
 from .opengl import pyvista
 
@@ -136,7 +137,7 @@ def proximal_box(landmarks) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) corners (mm) of a box holding the proximal femur: head, neck,
     trochanters and the top of the shaft (about 4.8 head radii below the head centre)."""
     lm = landmarks or {}
-    R = float(lm.get("head_radius", 23.0))
+    R = float(lm.get("head_radius", HEAD_RADIUS))
     gt = np.asarray(lm.get("greater_trochanter_lateral", [-3.2 * R, 0, 0]), float)
     return (np.array([min(gt[0], -2.5 * R) - 8.0, -3.0 * R, -4.8 * R]),
             np.array([R + 8.0, 3.0 * R, R + 8.0]))

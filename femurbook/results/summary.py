@@ -12,10 +12,11 @@ import numpy as np
 
 from ..fe.geometry import triangle_areas
 from ..method.mechanostat import effective_sections
-from .anatomy import anatomy_null_models, landmark, wards_probes
+from . import regions
+from .anatomy import anatomy_null_models
 from .measures import (
-    bar_groups, bvtv_cylinder, bvtv_sphere, density_minimum, nodal_connectivity, region_thickness,
-    shell_centroids, thickness_along_axis, unit_vector,
+    bar_groups, bvtv_cylinder, bvtv_sphere, nodal_connectivity, region_thickness, shell_centroids,
+    thickness_along_axis, unit_vector,
 )
 
 
@@ -53,13 +54,8 @@ def femur_summary(nodes, bars, shells, landmarks, result, load_direction=None) -
     eff = result.effective
     area = np.pi * radius**2
     n = len(nodes)
-    head = landmark(landmarks, "head_centre", np.zeros(3))
-    head_r = landmark(landmarks, "head_radius", 23.0)
-    axis = unit_vector(landmark(landmarks, "shaft_direction", np.array([0, 0, 1.0])))
-    z = nodes @ axis
-    z_top, z_bot = landmark(landmarks, "proximal_end", z.max()), landmark(landmarks, "distal_end", z.min())
-    length = z_top - z_bot
-    shaft_pt = landmark(landmarks, "shaft_point", np.array([nodes[:, 0].mean(), nodes[:, 1].mean(), 0.0]))
+    f = regions.frame(nodes, landmarks)
+    head, axis, z_top, z_bot = f.head, f.axis, f.z_top, f.z_bot
 
     out = {
         "iterations": result.iterations,
@@ -84,62 +80,42 @@ def femur_summary(nodes, bars, shells, landmarks, result, load_direction=None) -
     # cortex: thickness along the shaft, and over the head / neck
     areas = triangle_areas(nodes, shells)
     cen = shell_centroids(nodes, shells)
-    dist_head = np.linalg.norm(cen - head, axis=1)
-    frac = (z_top - cen @ axis) / length          # 0 at the proximal end, 1 distal
-    on_head = dist_head < 1.1 * head_r
-    neck_c = landmark(landmarks, "neck_centre", None) if landmarks and "neck_centre" in landmarks else None
-    on_neck = (~on_head) & (dist_head < 1.7 * head_r) & (frac < 0.15)
-    if neck_c is not None:
-        on_neck &= np.linalg.norm(cen - neck_c, axis=1) < 0.9 * head_r
-    diaphysis = (frac > 0.35) & (frac < 0.70)
     prof = thickness_along_axis(nodes, shells, thick, areas, np.zeros(3), axis,
                                 np.linspace(z_bot, z_top, 23))
     out["cortex"] = {
-        "head_mm": region_thickness(thick, areas, on_head),
-        "neck_mm": region_thickness(thick, areas, on_neck),
-        "diaphysis_mm": region_thickness(thick, areas, diaphysis),
+        "head_mm": region_thickness(thick, areas, regions.head_cortex(cen, f)),
+        "neck_mm": region_thickness(thick, areas, regions.neck_cortex(cen, f)),
+        "diaphysis_mm": region_thickness(thick, areas, regions.diaphysis(cen, f)),
         "profile_z_mm": [float(v) for v in prof["centres"]],
         "profile_thickness_mm": [None if not np.isfinite(v) else float(v) for v in prof["thickness"]],
     }
     out["cortex"]["diaphysis_over_head"] = out["cortex"]["diaphysis_mm"] / out["cortex"]["head_mm"]
 
     # medullary canal: bars in a cylinder on the shaft axis, mid-diaphysis, against the head
-    zc0, zc1 = z_top - 0.65 * length, z_top - 0.40 * length
-    band = (z > zc0) & (z < zc1)
-    surf_nodes = np.unique(shells.ravel())
-    sn = surf_nodes[band[surf_nodes]]
-    rel = nodes[sn] - shaft_pt
-    radial = rel - np.outer(rel @ axis, axis)
-    outer_r = float(np.median(np.linalg.norm(radial, axis=1))) if len(sn) else 12.0
-    canal_r = 0.4 * outer_r
-    origin = shaft_pt - (shaft_pt @ axis) * axis
-    canal = bvtv_cylinder(nodes, bars, area, origin, axis, canal_r, zc0, zc1, active=eff)
-    base_canal = bvtv_cylinder(nodes, bars, np.pi * result.bar_radius_at(0) ** 2, origin, axis, canal_r, zc0,
-                               zc1, active=effective_sections(result.bar_sections[0]))
-    out["medullary_canal"] = {"bvtv": canal, "bvtv_base": base_canal, "radius_mm": canal_r,
-                              "z_range_mm": [float(zc0), float(zc1)], "shaft_outer_radius_mm": outer_r,
+    c = regions.canal(nodes, shells, f)
+    canal = bvtv_cylinder(nodes, bars, area, c.origin, c.axis, c.radius, c.z0, c.z1, active=eff)
+    base_canal = bvtv_cylinder(nodes, bars, np.pi * result.bar_radius_at(0) ** 2, c.origin, c.axis, c.radius, c.z0,
+                               c.z1, active=effective_sections(result.bar_sections[0]))
+    out["medullary_canal"] = {"bvtv": canal, "bvtv_base": base_canal, "radius_mm": c.radius,
+                              "z_range_mm": [c.z0, c.z1], "shaft_outer_radius_mm": c.outer_radius,
                               "head_bvtv_10": out["bvtv"]["10"]}
 
-    # Ward's triangle: lowest local density in the coronal plane of the neck region
-    probe = 4.0
-    cand, near = wards_probes(nodes, bars, shells, landmarks, eff, probe)
-    if len(cand) >= 3:
-        w = density_minimum(nodes, bars[near], area[near], cand, probe)
-        out["wards_triangle"] = {"minimum_bvtv": w["minimum"], "mean_bvtv": w["mean"], "ratio": w["ratio"],
-                                 "at_mm": [float(v) for v in w["at"]], "probe_radius_mm": probe,
-                                 "candidates": int(len(cand))}
-    else:
-        out["wards_triangle"] = None
+    # Ward's triangle: the lowest over the mean local BV/TV in Ward's region, the measure its null model checks
+    null_models = anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction)
+    w = null_models["wards_triangle"]
+    out["wards_triangle"] = None if w is None else {
+        "minimum_bvtv": w["minimum_bvtv"], "mean_bvtv": w["mean_bvtv"], "ratio": w["observed"], "at_mm": w["at_mm"],
+        "probe_radius_mm": w["probe_radius_mm"], "candidates": w["probes"]}
 
     # tensile and compressive groups in the head and neck
     mids = 0.5 * (nodes[bars[:, 0]] + nodes[bars[:, 1]])
-    in_head = np.linalg.norm(mids - head, axis=1) < head_r
-    prox = (mids @ axis) > z_top - 0.2 * length
+    in_head = regions.head(mids, f)
     jcf = unit_vector(load_direction)
     gh = bar_groups(nodes, bars, area, result.bar_strain, active=eff, region=in_head, reference=jcf)
-    gp = bar_groups(nodes, bars, area, result.bar_strain, active=eff, region=prox & ~in_head, reference=axis)
+    gp = bar_groups(nodes, bars, area, result.bar_strain, active=eff, region=regions.proximal(mids, f) & ~in_head,
+                    reference=axis)
     out["groups"] = {"head_vs_joint_force": gh, "proximal_vs_shaft_axis": gp}
-    out["null_models"] = anatomy_null_models(nodes, bars, shells, landmarks, result, load_direction)
+    out["null_models"] = null_models
     return stable_numbers(out)
 
 

@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from ...errors import FemurbookError, MechanismError
+from ...fe.material import E_BONE
 from ...fe.structure import Structure
 from ...method.adaptation import adapt
 from ...method.mechanostat import PAPER, Mechanostat, bar_area, update_bar_radius
@@ -98,7 +99,7 @@ def check(key: str, ns: dict, values: bool = True) -> None:
 # --- chapter 1: the three-bar truss -------------------------------------------------------------
 
 #: the truss of section 1.3 (the problem's data: mm, rad, N, MPa, mm²)
-TRUSS = dict(L=100.0, theta=np.radians(45.0), P=1000.0, E=18000.0, A=3.0)
+TRUSS = dict(L=100.0, theta=np.radians(45.0), P=1000.0, E=E_BONE, A=3.0)
 #: the strain target of sections 1.7 and chapter 5 (strain)
 TARGET = PAPER.mechanostat.target_strain
 
@@ -243,7 +244,7 @@ def _ex_1_3(ns, values):
     if not callable(bar_k):
         return ["`bar_k` should be a function bar_k(xa, xb, E, A)"]
     rng = np.random.default_rng(3)
-    bars = [(rng.normal(size=3) * 20, rng.normal(size=3) * 20, 18000.0, float(a)) for a in (0.03, 3.0, 1.2)]
+    bars = [(rng.normal(size=3) * 20, rng.normal(size=3) * 20, E_BONE, float(a)) for a in (0.03, 3.0, 1.2)]
     out = []
     for xa, xb, E, A in bars:
         try:

@@ -116,22 +116,13 @@ def output_value(summary: dict, name: str) -> float:
 
 
 def calcar_thickness(nodes, shells, thickness, landmarks) -> float:
-    """Mean cortical thickness (mm, area-weighted) of the calcar region.
-
-    The calcar femorale is the thick medial cortex of the proximal shaft under the
-    neck. Here: shells whose centroid lies medial of the shaft axis, outside the head
-    sphere, between 1.5 and 3 head radii below the head centre (femur frame: z up the
-    shaft, x medial, origin at the head centre).
-    """
+    """Mean cortical thickness (mm, area-weighted) of the calcar region
+    (:func:`femurbook.results.regions.calcar`: the thick medial cortex of the proximal shaft
+    under the neck)."""
+    from ...results import regions
     from ...results.measures import region_thickness, shell_centroids
 
     nodes, shells = np.asarray(nodes, float), np.asarray(shells, np.int64)
-    r = float(landmarks.get("head_radius", 23.0))
-    head = np.asarray(landmarks.get("head_centre", np.zeros(3)), float)
-    shaft_x = float(np.asarray(landmarks.get("shaft_point", np.zeros(3)), float)[0])
-    c = shell_centroids(nodes, shells)
-    areas = triangle_areas(nodes, shells)
-    dz = c[:, 2] - head[2]
-    mask = (c[:, 0] > shaft_x) & (dz < -1.5 * r) & (dz > -3.0 * r) & (np.linalg.norm(c - head, axis=1) > 1.1 * r)
-    return float(region_thickness(np.asarray(thickness, float), areas, mask))
+    mask = regions.calcar(shell_centroids(nodes, shells), regions.frame(nodes, landmarks))
+    return float(region_thickness(np.asarray(thickness, float), triangle_areas(nodes, shells), mask))
 
