@@ -94,3 +94,57 @@ def test_the_architecture_page_states_these_layers():
     stated = [set(part.replace("`", "").replace(" and ", ",").replace(" ", "").split(",")) - {""}
               for part in line.split(":", 1)[1].rstrip(".").split(";")]
     assert stated == [layer - {"__version__", "__init__", "__main__"} for layer in LAYERS]
+
+
+# ------------------------------------------------------------------ no module-level mutable state
+_CONTAINERS = (ast.Dict, ast.List, ast.Set, ast.DictComp, ast.ListComp, ast.SetComp)
+_MUTATORS = {"append", "extend", "update", "pop", "setdefault", "clear", "add", "remove", "insert", "popitem",
+             "discard", "sort", "reverse"}
+
+
+def _module_containers(tree: ast.Module) -> set[str]:
+    """Names a module binds, at its top level, to a dict, list or set it builds."""
+    names = set()
+    for node in tree.body:
+        if isinstance(node, (ast.Assign, ast.AnnAssign)) and node.value is not None:
+            v = node.value
+            if isinstance(v, _CONTAINERS) or (isinstance(v, ast.Call) and isinstance(v.func, ast.Name)
+                                              and v.func.id in ("dict", "list", "set")):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                names |= {t.id for t in targets if isinstance(t, ast.Name)}
+    return names
+
+
+def _mutations(path: Path):
+    """(line, name) of every change, inside a function, to a container the module binds at its top
+    level: item assignment or deletion, augmented assignment, or a mutating method."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = _module_containers(tree)
+    for fn in ast.walk(tree):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        for node in ast.walk(fn):
+            if isinstance(node, (ast.Assign, ast.AugAssign, ast.Delete)):
+                targets = node.targets if isinstance(node, (ast.Assign, ast.Delete)) else [node.target]
+                for t in targets:
+                    if isinstance(t, ast.Subscript) and isinstance(t.value, ast.Name) and t.value.id in names:
+                        yield node.lineno, t.value.id
+            elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in _MUTATORS
+                  and isinstance(node.func.value, ast.Name) and node.func.value.id in names):
+                yield node.lineno, node.func.value.id
+
+
+def test_no_function_changes_a_module_level_container():
+    """A module-level dict, list or set is a constant: no function of its module changes it (state
+    belongs to an object the caller holds)."""
+    bad = [f"{p.relative_to(PACKAGE.parent)}:{line}: {name}"
+           for p in sorted(PACKAGE.rglob("*.py")) for line, name in _mutations(p)]
+    assert not bad, "module-level state changed by a function:\n" + "\n".join(bad)
+
+
+def test_the_state_reader_finds_each_kind_of_change(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("A = {}\nB = []\nC = set()\nD = (1,)\nA['x'] = 1\n\n"
+                     "def f(a):\n    A['k'] = 1\n    B.append(a)\n    C.add(a)\n    del A['k']\n    a.append(1)\n",
+                     encoding="utf-8")
+    assert sorted(name for _, name in _mutations(probe)) == ["A", "A", "B", "C"]

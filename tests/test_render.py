@@ -175,7 +175,7 @@ def test_missing_opengl_is_reported_and_the_run_still_finishes(tmp_path, monkeyp
     import femurbook.pipeline.run as pipeline_run
 
     monkeypatch.setenv("LD_LIBRARY_PATH", str(_no_gl_libraries(tmp_path)))
-    monkeypatch.setattr(opengl, "_STATUS", {})
+    monkeypatch.setattr(opengl, "_ANSWER", ())
     reason = opengl.unavailable()
     assert reason and reason.startswith("no usable OpenGL") and "libosmesa6" in reason and "\n" not in reason
     with pytest.raises(opengl.RenderUnavailable, match="3D rendering is not available"):
@@ -196,7 +196,7 @@ def test_missing_pyvista_is_reported(monkeypatch):
     import sys
 
     monkeypatch.setitem(sys.modules, "pyvista", None)
-    monkeypatch.setattr(opengl, "_STATUS", {})
+    monkeypatch.setattr(opengl, "_ANSWER", ())
     assert "PyVista is not installed" in opengl.unavailable()
 
 
@@ -251,11 +251,11 @@ def test_a_scene_redrawn_for_another_state_draws_what_a_fresh_scene_draws(gl, to
 
 
 def test_the_probe_started_early_says_what_a_probe_on_demand_says(gl, monkeypatch):
-    monkeypatch.setattr(opengl, "_STATUS", {})
-    opengl.start_probe()
-    assert "probe" in opengl._STATUS          # running in the background
-    early = opengl.unavailable()
-    assert "probe" not in opengl._STATUS
+    monkeypatch.setattr(opengl, "_ANSWER", ())
+    probe = opengl.start_probe()
+    assert probe.running                      # running in the background, held by the caller
+    early = opengl.unavailable(probe)
+    assert not probe.running and not opengl.start_probe().running  # answered: nothing more is started
     assert early == opengl.unavailable(refresh=True) is None
 
 

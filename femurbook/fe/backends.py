@@ -8,6 +8,7 @@ measured in ``benchmarks/`` (results in ``benchmarks/results/``), not written he
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 
 import numpy as np
 import scipy.sparse as sp
@@ -69,22 +70,37 @@ class CholmodEngine(Engine):
         if not (np.array_equal(np.asarray(self.A.CCS[0]).ravel(), pattern.l_indptr)
                 and np.array_equal(np.asarray(self.A.CCS[1]).ravel(), pattern.l_indices)):
             raise RuntimeError("cvxopt reordered the sparsity pattern")  # pragma: no cover
-        self._options()
         perm = metis_order(pattern)
-        if perm is None:  # CHOLMOD's own ordering (AMD in the cvxopt wheel)
-            self.F = cholmod.symbolic(self.A, uplo="L")
-        else:
-            self.F = cholmod.symbolic(self.A, p=cvxopt.matrix(perm), uplo="L")
+        with self._options():
+            if perm is None:  # CHOLMOD's own ordering (AMD in the cvxopt wheel)
+                self.F = cholmod.symbolic(self.A, uplo="L")
+            else:
+                self.F = cholmod.symbolic(self.A, p=cvxopt.matrix(perm), uplo="L")
 
+    #: CHOLMOD's options for this engine's calls: always supernodal (L Lᵀ), postordered
+    OPTIONS = (("supernodal", 2), ("postorder", True))
+
+    @contextmanager
     def _options(self):
-        self.cholmod.options["supernodal"] = 2  # always supernodal: L Lᵀ
-        self.cholmod.options["postorder"] = True
+        """:data:`OPTIONS` in cvxopt's global ``cholmod.options`` for one call; the caller's
+        settings restored after it (another user of cvxopt in the process is left alone)."""
+        options, missing = self.cholmod.options, object()
+        saved = {k: options.get(k, missing) for k, _ in self.OPTIONS}
+        options.update(self.OPTIONS)
+        try:
+            yield
+        finally:
+            for k, v in saved.items():
+                if v is missing:
+                    options.pop(k, None)
+                else:
+                    options[k] = v
 
     def _numeric(self, low, diag):
         self.A.V = self.cvxopt.matrix(low)
-        self._options()
         try:
-            self.cholmod.numeric(self.A, self.F)
+            with self._options():
+                self.cholmod.numeric(self.A, self.F)
         except ArithmeticError as e:  # not positive definite
             raise SingularMatrixError(f"the stiffness matrix is not positive definite (CHOLMOD: {e})") from None
         d = np.asarray(self.cholmod.diag(self.F)).ravel()  # diagonal of L, factor order

@@ -22,6 +22,7 @@ import re
 import shutil
 import sys
 from pathlib import Path
+from types import MappingProxyType
 from urllib.parse import quote
 
 from ..errors import FemurbookError
@@ -36,9 +37,8 @@ MYST = {"extension": ".md", "format_name": "myst"}
 #: Folders beside the chapters that their code reads (copied into the edition's folder).
 RESOURCES = ("data", "figures", "studies")
 #: MyST admonitions and the title each shows when it has no title of its own.
-ADMONITIONS = {name: name.capitalize() for name in (
-    "note", "tip", "hint", "important", "warning", "caution", "attention", "danger", "error", "seealso")}
-ADMONITIONS["seealso"] = "See also"
+ADMONITIONS = MappingProxyType({**{name: name.capitalize() for name in (
+    "note", "tip", "hint", "important", "warning", "caution", "attention", "danger", "error")}, "seealso": "See also"})
 #: The tag of a solution's code cell (the web book folds it; the edition collapses it).
 HIDE_CELL = "hide-cell"
 #: Said inside a solution's ``<details>`` when its code is the collapsed cell after it.

@@ -113,12 +113,13 @@ def write_vtu(path, nodes, bars, shells, result: AdaptationResult) -> None:
 
 
 def finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_figures, log,
-           render_3d=True, extra=None, on_results=None) -> dict:
+           render_3d=True, extra=None, on_results=None, probe=None) -> dict:
     """Measure the adapted femur and write the run's files (each atomically); returns the summary.
 
     ``t0``: ``time.perf_counter()`` at the start of the run; ``t_build``, ``t_adapt``: seconds
     the model build and this session's adaptation took; ``extra``: more summary keys;
-    ``on_results()`` is called once ``summary.json`` and ``results.md`` are written.
+    ``on_results()`` is called once ``summary.json`` and ``results.md`` are written; ``probe``: the
+    test render :func:`femurbook.results.opengl.start_probe` began (else it starts here).
     ``summary.json`` and ``results.md`` name only files the folder holds: the 3D picture and
     the animation, drawn last, are added to them as each is written.
     """
@@ -147,14 +148,14 @@ def finish(out, model, result, params, edge, quick, t0, t_build, t_adapt, make_f
     if draw_3d:
         from ..results import opengl, report
 
-        opengl.start_probe()  # started by run_femur already; else now, beside the files and figures below
+        probe = probe or opengl.start_probe()  # started by run_femur; else now, beside the files and figures below
     history_csv(result, out / "history.csv")
     result.save(out / "converged.npz", nodes=model.nodes, bars=model.bars, shells=model.shells)
     write_vtu(out / "converged.vtu", model.nodes, model.bars, model.shells, result)
     if make_figures:
         summary["figures"] = figures(out, model, result)
     if draw_3d:
-        planned = report.planned(result, log=log)
+        planned = report.planned(result, log=log, probe=probe)
         summary["render_3d"] = report.pending(planned)
     summary["time_split_s"] = time_split(result.history, t_build, getattr(model, "info", {}),
                                           time.perf_counter() - t_out)

@@ -277,12 +277,13 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
         params = params.replace(max_iterations=max_iter)
     own = resolve_surface(out, surface, side, units, resume, log) if model is None else None
     prepare_folder(out, resume=resume, force=force, log=log, max_iter=params.max_iterations)
+    probe = None
     if make_figures and render_3d:
         from ..results import opengl
 
         # the test render of the 3D output (a second of one core) overlaps the build and the
         # first iteration's pattern, which leave the second core idle, not the output
-        opengl.start_probe()
+        probe = opengl.start_probe()
     t0 = time.perf_counter()
     if model is None:
         log(f"building the femur model ({'quick, ' if quick else ''}edge {edge or ('%g mm' % QUICK_EDGE if quick else 'default')}) ...")
@@ -358,7 +359,7 @@ def run_femur(out="femurbook-results", edge=None, quick: bool = False, max_iter=
                                          trabeculae=trabeculae, dof=dof,
                                          **({"surface": own.record()} if own else {}),
                                          **({"preset": preset} if preset is not None else {})),
-                         on_results=lambda: state.update(results=True))
+                         on_results=lambda: state.update(results=True), probe=probe)
     except CheckpointError as err:
         raise CheckpointError(f"{err}. Nothing was changed; --force starts afresh in {out}/ (replacing that "
                               "run), or --out chooses another folder") from None

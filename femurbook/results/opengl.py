@@ -3,9 +3,12 @@
 Rendering needs an OpenGL context but never a display: on Linux VTK's wheel renders through
 EGL or OSMesa (Debian packages ``libegl1`` or ``libosmesa6``). :func:`unavailable` probes that
 once, in a separate process (a machine without OpenGL can abort the process that tries), and
-says why not in one line (:func:`start_probe` starts that process early, so a run's other output
-overlaps it); :func:`require` raises :class:`RenderUnavailable` with that reason;
+says why not in one line; :func:`require` raises :class:`RenderUnavailable` with that reason;
 :func:`pyvista` hands out the module once rendering is known to work.
+
+:func:`start_probe` starts that process early, so a run's other work overlaps it, and returns it
+as a :class:`Probe` the caller holds (and hands to :func:`unavailable`). The module keeps only the
+answer, a string or None, once it is known: a fact of the machine, not of a run.
 """
 from __future__ import annotations
 
@@ -30,7 +33,7 @@ window = p.render_window.GetClassName()
 p.close()
 print("femurbook-render-ok", window) if (img[..., :3] < 128).any() else print("femurbook-render-blank")
 """
-_STATUS: dict = {}
+_ANSWER = ()  # () until probed: then the reason (str) or None, for the rest of the process
 
 
 def _headless_env() -> None:
@@ -103,19 +106,41 @@ def _why(returncode: int, stderr: str) -> str:
     return how + (f": {last[:150]}" if last else "")
 
 
-def start_probe() -> None:
-    """Start the test render in the background (a second or two: a fresh interpreter imports
-    PyVista and draws), so that other work overlaps it; :func:`unavailable` collects it."""
-    if "reason" not in _STATUS and "probe" not in _STATUS:
-        _STATUS["probe"] = _start()
+class Probe:
+    """The test render running in its own process (a second or two: a fresh interpreter imports
+    PyVista and draws), or the answer where it is known already; :meth:`reason` collects it once."""
+
+    def __init__(self, proc=None):
+        self._proc = proc
+
+    @property
+    def running(self) -> bool:
+        return self._proc is not None
+
+    def reason(self) -> str | None:
+        """Why 3D rendering cannot run here, or None: the process's answer once this probe finishes."""
+        global _ANSWER
+        if self._proc is not None:
+            proc, self._proc = self._proc, None
+            _ANSWER = _probe(proc=proc)
+        return unavailable()
 
 
-def unavailable(refresh: bool = False) -> str | None:
-    """Why 3D rendering cannot run here (one line), or None when it can. Probed once per process
-    (the probe :func:`start_probe` began, if any)."""
-    if refresh or "reason" not in _STATUS:
-        _STATUS["reason"] = _probe(proc=None if refresh else _STATUS.pop("probe", None))
-    return _STATUS["reason"]
+def start_probe() -> Probe:
+    """Start the test render in the background, so that other work overlaps it (nothing is started
+    where the answer is known); hand the :class:`Probe` to :func:`unavailable`."""
+    return Probe(None if _ANSWER != () else _start())
+
+
+def unavailable(probe: Probe | None = None, refresh: bool = False) -> str | None:
+    """Why 3D rendering cannot run here (one line), or None when it can. Probed once per process:
+    by ``probe`` (started by :func:`start_probe`) if given, else here."""
+    global _ANSWER
+    if probe is not None and probe.running and not refresh:
+        return probe.reason()
+    if refresh or _ANSWER == ():
+        _ANSWER = _probe()
+    return _ANSWER
 
 
 def require() -> None:

@@ -20,12 +20,12 @@ ANIMATION = "adaptation.gif"
 WHAT = {PICTURE: "the 3D picture", ANIMATION: "the animation"}
 
 
-def planned(result, log=print) -> dict:
+def planned(result, log=print, probe=None) -> dict:
     """The 3D files a run will write for ``result`` (:func:`draw` writes them), known before
     they are drawn, so ``results.md`` can list them first: ``{"files": [PICTURE, ANIMATION],
     "skipped": None, "animation_frames": one per state}``, or ``{"files": [], "skipped": reason}``
-    where there is no OpenGL (said in one line)."""
-    reason = unavailable()
+    where there is no OpenGL (said in one line; ``probe``: the test render already started)."""
+    reason = unavailable(probe)
     if reason:
         log(f"3D picture and animation skipped: {reason}")
         return {"files": [], "skipped": reason}

@@ -15,7 +15,8 @@ shape (the visible test of the student edition); the values are the hidden test.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from types import MappingProxyType
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -44,14 +45,12 @@ class Exercise:
     check: Callable
 
 
-EXERCISES: dict[str, Exercise] = {}
-
-
 def _exercise(key, points, answer, names):
-    def register(function):
-        EXERCISES[key] = Exercise(key, points, answer, tuple(names), function)
+    """Mark a check function as the check of exercise ``key`` (collected into :data:`EXERCISES`)."""
+    def mark(function):
+        function.exercise = Exercise(key, points, answer, tuple(names), function)
         return function
-    return register
+    return mark
 
 
 # --- reading an answer -------------------------------------------------------------------------
@@ -390,3 +389,8 @@ def _ex_5_2(ns, values):
         out.append("`effective_bars_narrow` is not the effective bars at convergence (res.effective_bars): "
                    "a removed bar (section −1) is not effective")
     return out
+
+
+#: The graded exercises by key, in the order of the chapters (read-only)
+EXERCISES: Mapping[str, Exercise] = MappingProxyType(
+    {f.exercise.key: f.exercise for f in list(globals().values()) if isinstance(getattr(f, "exercise", None), Exercise)})
