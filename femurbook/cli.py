@@ -25,18 +25,6 @@ from .errors import FemurbookError
 from .femur.model import QUICK_EDGE
 from .method.mechanostat import PAPER
 
-#: Names that live in the pipeline modules: importing one of them from here fails with an
-#: ImportError saying which module holds it (not a bare "cannot import name").
-_MOVED = {name: "femurbook.pipeline.run" for name in (
-    "run_femur", "build_femur", "check_arguments", "prepare_folder", "load_run", "slice_limits", "RunInterrupted",
-    "RUN_FILES")} | {name: "femurbook.pipeline.output" for name in ("figures", "write_vtu", "time_split")}
-
-
-def __getattr__(name):
-    if name in _MOVED:
-        raise ImportError(f"femurbook.cli.{name} moved: use `from {_MOVED[name]} import {name}`")
-    raise AttributeError(f"module 'femurbook.cli' has no attribute {name!r}")
-
 
 def _parser():
     p = argparse.ArgumentParser(prog="femurbook", description=__doc__.split("\n")[0])

@@ -104,14 +104,12 @@ def test_load_run(tmp_path):
     np.testing.assert_array_equal(geom["bars"], ToyFemur().bars)
 
 
-def test_the_pipeline_moved_out_of_the_cli(monkeypatch):
-    """Old code that imports or patches the run from ``femurbook.cli`` is told where it went, never
-    silently given a name whose patch would not reach the run."""
-    with pytest.raises(ImportError, match="use `from femurbook.pipeline.run import run_femur`"):
+def test_the_cli_holds_no_pipeline_names(monkeypatch):
+    """The command line only parses: the run lives in femurbook.pipeline, and code that imports or
+    patches it through ``femurbook.cli`` fails at once instead of patching a name the run never reads."""
+    with pytest.raises(ImportError, match="cannot import name 'run_femur'"):
         from femurbook.cli import run_femur  # noqa: F401
-    with pytest.raises(ImportError, match="femurbook.pipeline.run import build_femur"):
+    with pytest.raises(AttributeError, match="has no attribute 'build_femur'"):
         monkeypatch.setattr(cli, "build_femur", lambda edge=None, quick=False: ToyFemur())
-    with pytest.raises(ImportError, match="femurbook.pipeline.output import figures"):
-        cli.figures
-    with pytest.raises(AttributeError, match="has no attribute 'nonsense'"):
-        cli.nonsense
+    for name in ("figures", "write_vtu", "time_split", "load_run", "prepare_folder"):
+        assert not hasattr(cli, name), name
