@@ -29,7 +29,7 @@ def test_orthoload_conversion_keeps_magnitude_and_mirrors_the_lateral_component(
     frontal = np.degrees(np.arctan2(-f[0], -f[2]))  # from the shaft axis towards lateral
     assert frontal == pytest.approx(np.degrees(np.arctan2(86.1, 194.5)), abs=1e-12)
     assert f[0] < 0 < -f[2]  # pushes the head laterally and distally, as the paper's Table 1 does
-    assert np.sign(f[0]) == np.sign(lc.TABLE1["hip_contact"][0])
+    assert np.sign(f[0]) == np.sign(lc.TABLE1["joint_contact"][0])
 
 
 def test_heller_hip_contact_is_bergmann_2001_average_patient():
@@ -52,7 +52,7 @@ def test_heller_walking_equals_an_independent_transcription():
 
 def test_every_number_has_a_source_verdict():
     check = lc.SOURCE_CHECK
-    used = {("stance", s) for s in lc.TABLE1} | {(a, s) for a in lc.HELLER_2005 for s in lc.HELLER_2005[a]}
+    used = {("stance", lc.TABLE1_SITES[g]) for g in lc.TABLE1} | {(a, s) for a in lc.HELLER_2005 for s in lc.HELLER_2005[a]}
     used |= {(f"orthoload_{a}", "hip_contact") for a in lc.ORTHOLOAD_2016}
     assert set(check) == used
     assert {v for v, _ in check.values()} <= set(lc.VERDICTS)
@@ -85,7 +85,7 @@ def test_orthoload_mirroring_against_table1():
     and walking peaks (right femur) mirrored into our left-femur frame point within 10 degrees of
     it, as does Heller's walking force (already in our frame); left unmirrored, the OrthoLoad ones
     would be more than 25 degrees off."""
-    t1 = lc.TABLE1["hip_contact"]
+    t1 = lc.TABLE1["joint_contact"]
     for name in ("stance", "walking"):
         src = lc.ORTHOLOAD_2016[name]
         assert _angle(lc.from_orthoload(src), t1) < 10.0
@@ -96,9 +96,9 @@ def test_orthoload_mirroring_against_table1():
 
 def test_default_body_weight_scales_orthoload_stance_to_table1():
     st = lc.ORTHOLOAD_2016["stance"]
-    assert lc.BODY_WEIGHT / 100 * np.linalg.norm(st) == pytest.approx(np.linalg.norm(lc.TABLE1["hip_contact"]),
+    assert lc.BODY_WEIGHT / 100 * np.linalg.norm(st) == pytest.approx(np.linalg.norm(lc.TABLE1["joint_contact"]),
                                                                        rel=1e-14)
-    assert lc.TABLE1["hip_contact"] == (-520.0, 0.0, -2445.0)  # the paper's Table 1
+    assert tuple(lc.TABLE1["joint_contact"]) == (-520.0, 0.0, -2445.0)  # the paper's Table 1
 
 
 def test_bad_activity_input_is_refused():
@@ -122,7 +122,7 @@ def test_stance_is_the_paper_load_bit_for_bit(model):
 
 @pytest.mark.parametrize("contact", ["point", "distributed"])
 def test_forces_sum_to_the_case_exactly(model, contact):
-    scale = np.linalg.norm(lc.TABLE1["hip_contact"])
+    scale = np.linalg.norm(lc.TABLE1["joint_contact"])
     for name in lc.ACTIVITIES:
         case = lc.activity(name)
         ids, f = lc.place(model, case, contact)
@@ -133,7 +133,7 @@ def test_forces_sum_to_the_case_exactly(model, contact):
 
 
 def test_distributed_contact_follows_the_cosine_law_inside_the_cone(model):
-    f = np.array(lc.TABLE1["hip_contact"])
+    f = np.array(lc.TABLE1["joint_contact"])
     u = f / np.linalg.norm(f)
     ids, forces = lc.head_contact(model, f, "distributed")
     assert len(ids) > 2 * lc.POINT_CONTACT_NODES  # 16 nodes at edge 12 mm, about 100 at the paper scale

@@ -52,3 +52,16 @@ def test_registries_cannot_be_changed():
     for registry in (EXERCISES, ADMONITIONS):
         with pytest.raises(TypeError):
             registry["x"] = None
+
+
+def test_table1_is_defined_once_and_the_stance_case_is_it_by_site():
+    from femurbook.femur import TABLE1, load_sources
+    from femurbook.femur import loadcases as lc
+
+    assert lc.TABLE1 is load_sources.TABLE1 is TABLE1  # one table, re-exported
+    stance = lc.activity("stance")
+    assert set(stance.forces) == set(lc.TABLE1_SITES.values()) and lc.is_paper_stance(stance)
+    for group, site in lc.TABLE1_SITES.items():
+        np.testing.assert_array_equal(stance.forces[site], TABLE1[group])
+    stance.forces["hip_contact"][0] = 0.0  # a case's forces are its own: the paper's table is untouched
+    assert TABLE1["joint_contact"][0] == -520.0 and lc.is_paper_stance(lc.activity("stance"))

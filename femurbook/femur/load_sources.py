@@ -76,14 +76,16 @@ for a study of that choice.
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 
-from . import loads as _femur
+from .loads import TABLE1
 
-#: the paper's Table 1 (N), femur frame, by our site names (defined in ``femurbook.femur.loads.TABLE1``)
-TABLE1 = {site: tuple(float(v) for v in _femur.TABLE1[key]) for site, key in
-          (("hip_contact", "joint_contact"), ("abductors", "abductors"), ("iliotibial_band", "iliotibial_band"))}
+#: the site of each force of the paper's Table 1 (:data:`femurbook.femur.loads.TABLE1`, the one
+#: definition, keyed by the base model's load groups): its joint contact force is the hip contact
+TABLE1_SITES = MappingProxyType({"joint_contact": "hip_contact", "abductors": "abductors",
+                                 "iliotibial_band": "iliotibial_band"})
 
 #: OrthoLoad HIP III means at the force peak (Bergmann et al. 2016), %BW, right femur,
 #: x lateral, y anterior, z superior (the source's frame), rounded to 0.1 %BW: the means of the
@@ -158,7 +160,7 @@ _B01 = "Bergmann et al. 2001, abstract (resultant only)"
 #: "one secondary source" (an independent transcription), "resultant verified" (magnitude only),
 #: "unverified"
 SOURCE_CHECK = {
-    **{("stance", site): ("verified", _T1) for site in TABLE1},
+    **{("stance", site): ("verified", _T1) for site in TABLE1_SITES.values()},
     **{("walking", site): ("one secondary source", _SAM) for site in HELLER_2005["walking"]},
     ("walking", "vastus_lateralis"): ("one secondary source", _SAM + "; and " + _GIB),
     ("stairs", "hip_contact"): ("resultant verified", _B01),
@@ -249,7 +251,7 @@ def bergmann2016_conversion(vertices, faces, frame) -> np.ndarray:
 
 
 #: body weight (N) at which the paper's stance hip contact equals the OrthoLoad stance peak
-BODY_WEIGHT = math.hypot(*TABLE1["hip_contact"]) / math.hypot(*ORTHOLOAD_2016["stance"]) * 100.0  # exact on any CPU
+BODY_WEIGHT = math.hypot(*TABLE1["joint_contact"]) / math.hypot(*ORTHOLOAD_2016["stance"]) * 100.0  # exact on any CPU
 
 ACTIVITIES = ("stance", "walking", "stairs", "sit_to_stand")
 SOURCES = {

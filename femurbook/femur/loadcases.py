@@ -52,7 +52,7 @@ from ..errors import FemurbookError, ParameterError
 from ..fe.geometry import triangle_areas
 from .load_sources import (  # noqa: F401  (the published numbers, their frames and source check)
     ACTIVITIES, BERGMANN_2001_RESULTANT, BODY_WEIGHT, HELLER_2005, ORTHOLOAD_2016, SOURCE_CHECK, SOURCES, TABLE1,
-    VERDICTS, from_orthoload)
+    TABLE1_SITES, VERDICTS, from_orthoload)
 
 #: where each site's force goes (see :func:`site_nodes`)
 SITES = ("hip_contact", "abductors", "iliotibial_band", "tensor_fasciae_latae_proximal",
@@ -126,7 +126,7 @@ def activity(name: str, body_weight: float = BODY_WEIGHT, cycles: float | None =
         raise ParameterError(f"unknown activity {name!r}; choose from {', '.join(ACTIVITIES)}")
     check_body_weight(body_weight)
     if name == "stance":
-        return LoadCase(name, {k: np.array(v) for k, v in TABLE1.items()}, SOURCES[name], cycles)
+        return LoadCase(name, _table1_by_site(), SOURCES[name], cycles)
     if name in HELLER_2005:
         pct = {k: np.array(v, float) for k, v in HELLER_2005[name].items()}
     else:
@@ -152,7 +152,13 @@ def check_body_weight(body_weight) -> float:
 
 def is_paper_stance(case: LoadCase) -> bool:
     """True for the paper's Table 1 load case (whatever its name or cycles)."""
-    return set(case.forces) == set(TABLE1) and all(np.array_equal(case.forces[k], TABLE1[k]) for k in TABLE1)
+    paper = _table1_by_site()
+    return set(case.forces) == set(paper) and all(np.array_equal(case.forces[k], paper[k]) for k in paper)
+
+
+def _table1_by_site() -> dict:
+    """The paper's Table 1 forces (N) by site, fresh arrays."""
+    return {TABLE1_SITES[group]: np.array(f) for group, f in TABLE1.items()}
 
 
 def parse_activities(text: str, body_weight: float = BODY_WEIGHT, cycles: dict | None = None) -> list[LoadCase]:
