@@ -654,7 +654,7 @@ def _fake_3d(monkeypatch, stop_in_animation):
     (``stop_in_animation``) or written."""
     from femurbook.results import report
 
-    monkeypatch.setattr(report, "unavailable", lambda: None)
+    monkeypatch.setattr(report, "unavailable", lambda probe=None: None)
     monkeypatch.setattr(report, "render_result", lambda model, result, i, path, **kw: io.atomic_write(path, b"png"))
 
     def animation(model, result, path):

@@ -35,7 +35,7 @@ class State:
     bar_sections: list
     shell_sections: list
     rows: list = field(default_factory=list)
-    strain: tuple = (np.zeros(0), np.zeros(0))
+    strain: tuple = field(default_factory=lambda: (np.zeros(0), np.zeros(0)))
     converged: bool = False
 
     @property
