@@ -73,3 +73,15 @@ def test_near_box_keeps_the_bars_reaching_the_probes():
     bars = np.array([[0, 1], [2, 3], [1, 4]])
     near = regions.near_box(nodes, bars, np.array([[3.0, 0, 0], [4.0, 0, 0]]), 1.5)
     assert near.tolist() == [False, False, True]  # the box 1.5-5.5 mm: only the bar from 1 to 5.5 mm reaches it
+
+
+def test_the_proximal_box_and_the_slices_it_bounds():
+    lo, hi = regions.proximal_box({"head_radius": 20.0, "greater_trochanter_lateral": [-70.0, 5.0, -30.0]})
+    np.testing.assert_array_equal(lo, [-78.0, -60.0, -96.0])  # the trochanter 8 mm inside, 4.8 R below
+    np.testing.assert_array_equal(hi, [28.0, 60.0, 28.0])
+    lo, hi = regions.proximal_box(None)  # no landmarks: the fallback head, the trochanter 3.2 R lateral
+    assert lo[0] == -3.2 * HEAD_RADIUS - 8.0 and hi[2] == HEAD_RADIUS + 8.0
+    from femurbook.results.figures import slice_limits
+
+    lm = {"head_radius": 20.0, "greater_trochanter_lateral": [-40.0, 0.0, 0.0]}  # inside 2.5 R: the box holds the neck
+    assert slice_limits(lm) == ((-58.0, 28.0), (-96.0, 28.0))

@@ -14,9 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..femur.landmarks import HEAD_RADIUS
 from ..io import atomic_write
-from . import plots
+from . import plots, regions
 
 #: The iterations Figure 5 shows (-1: the converged one), as in the paper.
 FIGURE5_STATES = (0, 1, 5, -1)
@@ -26,10 +25,10 @@ PNG_OPTIONS = {"pil_kwargs": {"compress_level": 1}}
 
 
 def slice_limits(landmarks):
-    """Plane limits ((x0, x1), (z0, z1)) (mm) of the proximal femur in the coronal plane."""
-    R = float(landmarks.get("head_radius", HEAD_RADIUS))
-    gt = np.asarray(landmarks.get("greater_trochanter_lateral", [-3.2 * R, 0, 0]), float)
-    return ((min(gt[0], -2.5 * R) - 8.0, R + 8.0), (-4.8 * R, R + 8.0))
+    """Plane limits ((x0, x1), (z0, z1)) (mm) of the proximal femur in the coronal plane: the x and
+    z sides of :func:`femurbook.results.regions.proximal_box`."""
+    lo, hi = regions.proximal_box(landmarks)
+    return ((float(lo[0]), float(hi[0])), (float(lo[2]), float(hi[2])))
 
 
 def _plane(model):

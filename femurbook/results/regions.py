@@ -159,6 +159,16 @@ def calcar(centroids, f: Frame) -> np.ndarray:
             & (np.linalg.norm(centroids - f.head, axis=1) > HEAD_CORTEX * r))
 
 
+def proximal_box(landmarks) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners (mm) of a box holding the proximal femur: head, neck, trochanters
+    and the top of the shaft (4.8 head radii below the head centre), what the pictures show."""
+    lm = landmarks or {}
+    R = float(lm.get("head_radius", HEAD_RADIUS))
+    gt = np.asarray(lm.get("greater_trochanter_lateral", [-3.2 * R, 0, 0]), float)
+    return (np.array([min(gt[0], -2.5 * R) - 8.0, -3.0 * R, -4.8 * R]),
+            np.array([R + 8.0, 3.0 * R, R + 8.0]))
+
+
 def near_box(nodes, bars, points, reach: float) -> np.ndarray:
     """Mask of the bars whose bounding box comes within ``reach`` (mm) of the box of ``points``."""
     lo, hi = points.min(axis=0) - reach, points.max(axis=0) + reach

@@ -24,9 +24,9 @@ import numpy as np
 
 from ..errors import FemurbookError
 from ..fe.geometry import bar_vectors
-from ..femur.landmarks import HEAD_RADIUS
 from ..method.mechanostat import PAPER, AdaptationParameters, effective_sections
 from .opengl import pyvista
+from .regions import proximal_box  # noqa: F401 (public here: chapter 4 draws it)
 
 #: Camera of each view: (direction from the focal point to the camera, view-up), femur frame.
 VIEWS = {
@@ -131,16 +131,6 @@ def cut_plane(landmarks) -> tuple[np.ndarray, np.ndarray]:
 
     lm = landmarks or {}
     return np.asarray(lm.get("head_centre", np.zeros(3)), float), proximal_plane_normal(lm)
-
-
-def proximal_box(landmarks) -> tuple[np.ndarray, np.ndarray]:
-    """(lower, upper) corners (mm) of a box holding the proximal femur: head, neck,
-    trochanters and the top of the shaft (about 4.8 head radii below the head centre)."""
-    lm = landmarks or {}
-    R = float(lm.get("head_radius", HEAD_RADIUS))
-    gt = np.asarray(lm.get("greater_trochanter_lateral", [-3.2 * R, 0, 0]), float)
-    return (np.array([min(gt[0], -2.5 * R) - 8.0, -3.0 * R, -4.8 * R]),
-            np.array([R + 8.0, 3.0 * R, R + 8.0]))
 
 
 def _keep(points, landmarks, region, cut, width):
