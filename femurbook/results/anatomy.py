@@ -60,9 +60,10 @@ def wards_probes(nodes, bars, shells, landmarks, active, probe: float = 4.0):
     """Probe centres of a looser Ward's measure and the mask of the bars that can reach them.
 
     Not the summary's measure (:func:`neck_probes` is): chapter 6 shows that this one, 4 mm
-    spheres over a wider box, is met by most shuffled structures. A grid (2.5 mm) of the coronal plane through the head centre, from the head down
-    three head radii and across to the shaft axis; kept where the point is inside the
-    bone, more than ``probe`` + 1 mm from the cortex and outside the head sphere.
+    spheres over a wider box, is met by most shuffled structures. A grid (2.5 mm) of the
+    coronal plane through the head centre, from the head down three head radii and across to
+    the shaft axis; kept where the point is inside the bone, more than ``probe`` + 1 mm from
+    the cortex and outside the head sphere.
     Returns (points (q, 3), mask of ``active`` bars within ``probe`` of their box).
     """
     from scipy.spatial import cKDTree

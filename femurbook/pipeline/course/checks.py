@@ -392,5 +392,6 @@ def _ex_5_2(ns, values):
 
 
 #: The graded exercises by key, in the order of the chapters (read-only)
-EXERCISES: Mapping[str, Exercise] = MappingProxyType(
-    {f.exercise.key: f.exercise for f in list(globals().values()) if isinstance(getattr(f, "exercise", None), Exercise)})
+EXERCISES: Mapping[str, Exercise] = MappingProxyType({
+    f.exercise.key: f.exercise for f in list(globals().values())
+    if isinstance(getattr(f, "exercise", None), Exercise)})
