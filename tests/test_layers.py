@@ -148,3 +148,16 @@ def test_the_state_reader_finds_each_kind_of_change(tmp_path):
                      "def f(a):\n    A['k'] = 1\n    B.append(a)\n    C.add(a)\n    del A['k']\n    a.append(1)\n",
                      encoding="utf-8")
     assert sorted(name for _, name in _mutations(probe)) == ["A", "A", "B", "C"]
+
+
+#: the one module global a function may rebind, and why
+REBOUND = {("results/opengl.py", "_ANSWER"): "whether this machine renders: a string or None, found once"}
+
+
+def test_no_function_rebinds_a_module_global_but_the_documented_one():
+    found = set()
+    for p in sorted(PACKAGE.rglob("*.py")):
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Global):
+                found |= {(p.relative_to(PACKAGE).as_posix(), name) for name in node.names}
+    assert found == set(REBOUND), f"module globals rebound by functions: {sorted(found - set(REBOUND))}"

@@ -11,6 +11,7 @@ import ctypes.util
 import glob
 import os
 import sys
+from functools import lru_cache
 
 import numpy as np
 
@@ -33,27 +34,24 @@ def _find_mkl_rt():
     return ctypes.util.find_library("mkl_rt")
 
 
-_MKL = None  # the loaded MKL library, shared by every pardiso engine
-
-
+@lru_cache(maxsize=1)
 def _mkl():
-    global _MKL
-    if _MKL is None:
-        path = _find_mkl_rt()
-        if path is None:
-            raise ImportError("MKL's mkl_rt library was not found (pip install mkl)")
-        # conditional numerical reproducibility: without it MKL's results depend on how the
-        # arrays happen to be aligned in memory (measured: a solve changed in its last digits
-        # when gmsh had been imported first); with it the same inputs give the same bits
-        os.environ.setdefault("MKL_CBWR", "AUTO")
-        lib = ctypes.CDLL(path)
-        i32, i64, vp = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
-        lib.pardiso.argtypes = [i64, i32, i32, i32, i32, i32, vp, i32, i32, vp, i32, i32, i32, vp, vp, i32]
-        lib.pardiso.restype = None
-        lib.pardiso_getdiag.argtypes = [i64, vp, vp, i32, i32]
-        lib.pardiso_getdiag.restype = None
-        _MKL = lib
-    return _MKL
+    """MKL's library, loaded once per process and shared by every pardiso engine (not cached
+    when it cannot be loaded: the error is raised again)."""
+    path = _find_mkl_rt()
+    if path is None:
+        raise ImportError("MKL's mkl_rt library was not found (pip install mkl)")
+    # conditional numerical reproducibility: without it MKL's results depend on how the
+    # arrays happen to be aligned in memory (measured: a solve changed in its last digits
+    # when gmsh had been imported first); with it the same inputs give the same bits
+    os.environ.setdefault("MKL_CBWR", "AUTO")
+    lib = ctypes.CDLL(path)
+    i32, i64, vp = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_int64), ctypes.c_void_p
+    lib.pardiso.argtypes = [i64, i32, i32, i32, i32, i32, vp, i32, i32, vp, i32, i32, i32, vp, vp, i32]
+    lib.pardiso.restype = None
+    lib.pardiso_getdiag.argtypes = [i64, vp, vp, i32, i32]
+    lib.pardiso_getdiag.restype = None
+    return lib
 
 
 def pardiso_available() -> bool:
