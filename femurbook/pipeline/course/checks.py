@@ -15,11 +15,13 @@ shape (the visible test of the student edition); the values are the hidden test.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from types import MappingProxyType
+from typing import Callable, Mapping
 
 import numpy as np
 
 from ...errors import FemurbookError, MechanismError
+from ...fe.material import E_BONE
 from ...fe.structure import Structure
 from ...method.adaptation import adapt
 from ...method.mechanostat import PAPER, Mechanostat, bar_area, convergence, update_bar_radius
@@ -43,14 +45,12 @@ class Exercise:
     check: Callable
 
 
-EXERCISES: dict[str, Exercise] = {}
-
-
 def _exercise(key, points, answer, names):
-    def register(function):
-        EXERCISES[key] = Exercise(key, points, answer, tuple(names), function)
+    """Mark a check function as the check of exercise ``key`` (collected into :data:`EXERCISES`)."""
+    def mark(function):
+        function.exercise = Exercise(key, points, answer, tuple(names), function)
         return function
-    return register
+    return mark
 
 
 # --- reading an answer -------------------------------------------------------------------------
@@ -98,7 +98,7 @@ def check(key: str, ns: dict, values: bool = True) -> None:
 # --- chapter 1: the three-bar truss -------------------------------------------------------------
 
 #: the truss of section 1.3 (the problem's data: mm, rad, N, MPa, mm²)
-TRUSS = dict(L=100.0, theta=np.radians(45.0), P=1000.0, E=18000.0, A=3.0)
+TRUSS = dict(L=100.0, theta=np.radians(45.0), P=1000.0, E=E_BONE, A=3.0)
 #: the strain target of sections 1.7 and chapter 5 (strain)
 TARGET = PAPER.mechanostat.target_strain
 
@@ -243,7 +243,7 @@ def _ex_1_3(ns, values):
     if not callable(bar_k):
         return ["`bar_k` should be a function bar_k(xa, xb, E, A)"]
     rng = np.random.default_rng(3)
-    bars = [(rng.normal(size=3) * 20, rng.normal(size=3) * 20, 18000.0, float(a)) for a in (0.03, 3.0, 1.2)]
+    bars = [(rng.normal(size=3) * 20, rng.normal(size=3) * 20, E_BONE, float(a)) for a in (0.03, 3.0, 1.2)]
     out = []
     for xa, xb, E, A in bars:
         try:
@@ -391,7 +391,7 @@ def _ex_5_2(ns, values):
     return out
 
 
-def bent_strip(t0, C=1e-3, E=18000.0, b=10.0) -> Structure:
+def bent_strip(t0, C=1e-3, E=E_BONE, b=10.0) -> Structure:
     """The free 40 × 10 mm strip of section 5.5 in pure bending: surface strain C/t² (C in mm²)."""
     x, y = np.meshgrid(np.linspace(0, 40, 5), np.linspace(0, b, 2), indexing="ij")
     pts = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
@@ -806,14 +806,14 @@ def _ex_2_3(ns, values):
         if area < 0:                                            # corners anticlockwise, as the shells number them
             xy, area = xy[[0, 2, 1]], -area
         try:
-            k = _array("cst_k(xy, t, E, nu)", cst_k(xy.copy(), t, 18000.0, 0.3), (6, 6))
+            k = _array("cst_k(xy, t, E, nu)", cst_k(xy.copy(), t, E_BONE, 0.3), (6, 6))
         except AnswerError as err:
             return [str(err)]
         except Exception as exc:
             return [f"`cst_k` raised {type(exc).__name__}: {exc}"]
         if not values:
             return []
-        ref = shells.cst_membrane(xy, t=t, E=18000.0, nu=0.3)
+        ref = shells.cst_membrane(xy, t=t, E=E_BONE, nu=0.3)
         if _close(k, ref):
             continue
         if _close(k, ref * 4 * area**2):
@@ -840,12 +840,12 @@ def _ex_2_4(ns, values):
     def path(exponent, snap=False):
         t, out = 0.5, [0.5]
         for _ in range(4):
-            t = t * (end_loaded_strip(t, E=18000.0)[0] / TARGET) ** exponent
+            t = t * (end_loaded_strip(t, E=E_BONE)[0] / TARGET) ** exponent
             t = PAPER.shell_thickness.snap([t])[0] if snap else t
             out.append(t)
         return np.array(out)
 
-    out, e0 = [], end_loaded_strip(0.5, E=18000.0)[0]
+    out, e0 = [], end_loaded_strip(0.5, E=E_BONE)[0]
     for name, got, p in (("path_linear", lin, 1.0), ("path_sqrt", sq, 0.5)):
         ref = path(p)
         if _close(got, ref):
@@ -1334,3 +1334,9 @@ def _ex_7_3(ns, values):
     if not _close(cort, ref[:, 1]):
         out.append("`neck_cortical` is not Σ t·area of the shells whose midpoints lie in the neck")
     return out
+
+
+#: The graded exercises by key, in the order of the chapters (read-only)
+EXERCISES: Mapping[str, Exercise] = MappingProxyType(dict(sorted(
+    ((f.exercise.key, f.exercise) for f in list(globals().values()) if isinstance(getattr(f, "exercise", None), Exercise)),
+    key=lambda item: tuple(int(part) for part in item[0].split(".")))))
