@@ -4,6 +4,7 @@
     femurbook run --quick              # coarse mesh, a one-minute preview
     femurbook run --resume             # continue an interrupted run in the same folder
     femurbook run --trabeculae beams   # trabeculae as beams (axial + bending) instead of bars
+    femurbook run --implant stem.toml  # the femur with a hip stem beside the intact one
     femurbook study FILE --out DIR     # many runs on Dask, one table
     femurbook book                     # the web book
     femurbook notebooks OUT/           # the chapters as notebooks for JupyterLab, VS Code, Colab
@@ -73,6 +74,9 @@ def _parser():
                    help="units of the --surface file (default mm)")
     r.add_argument("--preset", choices=("phillips2015",), default=None,
                    help="adaptation settings of Phillips, Villette & Modenese 2015 instead of the paper's")
+    r.add_argument("--implant", default=None, metavar="SPEC",
+                   help="a hip stem (TOML file; 'default' for the shipped one): the operated quick femur beside "
+                        "the intact one, bone per Gruen zone")
     st = sub.add_parser("study", help="run a study file (many femurs, many parameters) on Dask and tabulate it")
     st.add_argument("file", help="the study file (TOML)")
     st.add_argument("--out", default=None, help="study folder (default: <file name>-study/); a restart skips finished runs")
@@ -114,6 +118,10 @@ def _run(args) -> int:
     """``femurbook run``: the load-case flags as they are, then the run (which checks them)."""
     from .pipeline.run import run_femur
 
+    if args.implant is not None:
+        from .pipeline.operated import run_from_arguments
+
+        return run_from_arguments(args)
     loads = args.loads
     if loads is not None and loads.strip() == "help":
         from .femur.loadcases import describe

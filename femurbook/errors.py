@@ -29,3 +29,8 @@ class CheckpointError(FemurbookError):
 class MissingLibraryError(FemurbookError):
     """A library the task at hand needs cannot be loaded (e.g. gmsh without the OpenGL client
     libraries its wheel links); the message names what to install."""
+
+
+class StemSpecError(ParameterError):
+    """A stem description (TOML) that cannot be used: unreadable, an unknown or missing key, a
+    value of the wrong kind; the message names the file, the key and the fix."""

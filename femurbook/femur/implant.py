@@ -182,7 +182,7 @@ def size_fields(gmsh, surfaces, points, edge: float, stem_edge: float, interior_
 
 
 def mesh_operated(points, groups, near_points, edge: float, stem_edge: float, interior_ratio=0.57, ramp_ratio=1.43,
-                  seed=1):
+                  seed=1, algorithm=6):
     """gmsh tetrahedra of the bone and the stem, sharing the interface: (nodes (n, 3),
     bone_tets, stem_tets), positively numbered (CalculiX order). Sizes: ``edge`` on the bone's
     outer surface, ``interior_ratio``·edge inside (reached at ``ramp_ratio``·edge), ``stem_edge``
@@ -215,7 +215,11 @@ def mesh_operated(points, groups, near_points, edge: float, stem_edge: float, in
         near_ids = [gmsh.model.geo.addPoint(*map(float, p)) for p in near_points]
         gmsh.model.geo.synchronize()
         size_fields(gmsh, outer, near_ids, edge, stem_edge, interior_ratio, ramp_ratio)
-        gmsh.model.mesh.generate(3)
+        gmsh.option.setNumber("Mesh.Algorithm", algorithm)
+        try:
+            gmsh.model.mesh.generate(3)
+        except Exception as err:  # gmsh raises a bare Exception on a surface it cannot fill
+            raise GeometryError(f"gmsh could not mesh the operated femur: {err}") from None
         tags, coords, _ = gmsh.model.mesh.getNodes()
         tets = [np.asarray(gmsh.model.mesh.getElements(3, v)[2][0], np.int64).reshape(-1, 4) for v in (vb, vs)]
     used = np.unique(np.concatenate(tets))
