@@ -14,6 +14,7 @@ parts:
       - file: 07-convergence
       - file: 08-beyond-the-paper
       - file: 09-many-femurs
+      - file: 11-hip-replacement
   - caption: Appendices
     chapters:
       - file: 90-appendix-elements

@@ -79,8 +79,8 @@ def _value(where, key, kind, what, v):
         raise StemSpecError(f"{where} {key} must be a number ({what}), got {v!r}")
     if kind in ("length", "modulus") and v <= 0:
         raise StemSpecError(f"{where} {key} must be positive ({what}), got {v!r}")
-    if kind == "modulus" and v < 100.0:
-        raise StemSpecError(f"{where} {key} = {v!r} is in MPa: a metal stem is about 100000 or more, "
+    if kind == "modulus" and v < 1000.0:
+        raise StemSpecError(f"{where} {key} = {v!r} is in MPa: a stem material is 1000 MPa or more (a metal about 100000), "
                             f"give {v * 1000:g} if you meant GPa")
     return float(v)
 

@@ -13,7 +13,9 @@ Units: mm, mm³, N, MPa; changes in %.
 """
 from __future__ import annotations
 
+import re
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -54,12 +56,13 @@ def table_totals(table: dict) -> dict:
     return out
 
 
-def shielding_run(spec, params=PAPER, progress: bool = False, log=print) -> dict:
+def shielding_run(spec, params=PAPER, progress: bool = False, log=print, intact=None) -> dict:
     """Adapt the operated femur of ``spec`` (:class:`~femurbook.femur.stem_spec.StemSpec`) and the
     intact one meshed as it is, to convergence with ``params``; returns {"table", "totals",
     "operated", "intact", "models", "results", "times_s"} (models and results: the
     :class:`~femurbook.femur.implant.OperatedModel` / intact ``FemurModel`` and their
-    ``AdaptationResult``)."""
+    ``AdaptationResult``). ``intact``: the (model, result) of an earlier run's intact femur, to be
+    used again: it serves every stem of the same shape and mesh sizes, whatever its material."""
     from ..femur.implant import build_operated_model
     from ..femur.reference import build_intact_reference
     from ..method.adaptation import adapt
@@ -69,13 +72,20 @@ def shielding_run(spec, params=PAPER, progress: bool = False, log=print) -> dict
     t = time.perf_counter()
     log(f"building the operated femur ({spec.name})")
     m = build_operated_model(spec.stem, spec.osteotomy, edge=spec.edge, stem_edge=spec.stem_edge)
-    q = build_intact_reference(spec.stem, edge=spec.edge, stem_edge=spec.stem_edge)
+    if intact is None:
+        q = build_intact_reference(spec.stem, edge=spec.edge, stem_edge=spec.stem_edge)
+    else:
+        q, ri = intact
+        if q.info.get("reference_for_stem") != repr(replace(spec.stem, E=q_stem_E(q), nu=q_stem_nu(q))):
+            raise FemurbookError("the intact femur given was meshed for a stem of another shape or size; "
+                                 "leave intact out to mesh one for this stem")
     times["build"] = time.perf_counter() - t
     t = time.perf_counter()
     log("adapting the operated femur")
     ro = adapt(m.structure(), params, progress=progress, desc="operated")
-    log("adapting the intact femur")
-    ri = adapt(q.structure(), params, progress=progress, desc="intact")
+    if intact is None:
+        log("adapting the intact femur")
+        ri = adapt(q.structure(), params, progress=progress, desc="intact")
     times["adapt"] = time.perf_counter() - t
     operated = sh.operated_zone_volumes(m, ro.bar_radius, ro.shell_thickness)
     intact = sh.element_zone_volumes(q.nodes, q.bars, ri.bar_radius, q.shells, ri.shell_thickness,
@@ -90,6 +100,16 @@ def shielding_run(spec, params=PAPER, progress: bool = False, log=print) -> dict
 
     return {"table": table, "totals": table_totals(table), "operated": run_info(m, ro), "intact": run_info(q, ri),
             "models": {"operated": m, "intact": q}, "results": {"operated": ro, "intact": ri}, "times_s": times}
+
+
+def q_stem_E(q) -> float:
+    """The modulus (MPa) of the stem the intact femur ``q`` was meshed for (from its info)."""
+    return float(re.search(r"\bE=([^,)]+)", q.info.get("reference_for_stem", "E=nan")).group(1))
+
+
+def q_stem_nu(q) -> float:
+    """Poisson's ratio of the stem the intact femur ``q`` was meshed for (from its info)."""
+    return float(re.search(r"\bnu=([^,)]+)", q.info.get("reference_for_stem", "nu=nan")).group(1))
 
 
 # --------------------------------------------------------------------------- figures
