@@ -224,18 +224,10 @@ def _check_folder(out: Path, force: bool) -> None:
                              "Use --force to overwrite them, or --out to choose another folder")
 
 
-def run_operated(spec=None, out="femurbook-implant", force: bool = False, params=PAPER, progress: bool = True,
-                 make_figures: bool = True, log=print) -> dict:
-    """The shielding run of the stem file ``spec`` (a path; None: the shipped default; or a
-    :class:`~femurbook.femur.stem_spec.StemSpec`) into the folder ``out``; returns the summary
-    (also ``operated.json``). The folder is checked before the long work and written only after it."""
-    from ..femur.stem_spec import StemSpec, read_stem_spec
-
-    t0 = time.perf_counter()
-    spec = spec if isinstance(spec, StemSpec) else read_stem_spec(spec)
+def write_folder(out, spec, run: dict, params=PAPER, make_figures: bool = True) -> dict:
+    """Write the results of :func:`shielding_run` ``run`` of ``spec`` into ``out`` (created if need be;
+    the shielding files of an earlier run there removed first): returns the summary it wrote."""
     out = Path(out)
-    _check_folder(out, force)
-    run = shielding_run(spec, params=params, progress=progress, log=log)
     out.mkdir(parents=True, exist_ok=True)
     for name in OPERATED_FILES:  # with --force: no file of an earlier run is left to be taken for this one's
         (out / name).unlink(missing_ok=True)
@@ -253,6 +245,24 @@ def run_operated(spec=None, out="femurbook-implant", force: bool = False, params
                "zones": {str(z): row for z, row in run["table"].items()}, "totals": run["totals"],
                "tip_depth_mm": _tip_depth(), "times_s": {k: round(v, 1) for k, v in run["times_s"].items()}}
     summary["files"] = ["operated.json", "results.md"] + files
+    write_json(out / "operated.json", summary)
+    atomic_write(out / "results.md", results_md(summary))
+    return summary
+
+
+def run_operated(spec=None, out="femurbook-implant", force: bool = False, params=PAPER, progress: bool = True,
+                 make_figures: bool = True, log=print) -> dict:
+    """The shielding run of the stem file ``spec`` (a path; None: the shipped default; or a
+    :class:`~femurbook.femur.stem_spec.StemSpec`) into the folder ``out``; returns the summary
+    (also ``operated.json``). The folder is checked before the long work and written only after it."""
+    from ..femur.stem_spec import StemSpec, read_stem_spec
+
+    t0 = time.perf_counter()
+    spec = spec if isinstance(spec, StemSpec) else read_stem_spec(spec)
+    out = Path(out)
+    _check_folder(out, force)
+    run = shielding_run(spec, params=params, progress=progress, log=log)
+    summary = write_folder(out, spec, run, params=params, make_figures=make_figures)
     summary["times_s"]["wall"] = round(time.perf_counter() - t0, 1)
     write_json(out / "operated.json", summary)
     atomic_write(out / "results.md", results_md(summary))
