@@ -25,6 +25,8 @@ NUMERIC_FACTORS = {
     "k": ("nearest neighbours each node is joined to by bars (paper: 16)", "", 3, 64),
     "edge": ("target tet edge of the mesh", "mm", 0.0, 20.0),
     "load_scale": ("factor on every Table 1 load (1: the paper's load case)", "", 0.0, 10.0),
+    "stem_E": ("Young's modulus of the hip stem (with implant; default: the stem file's)", "MPa", 0.0, 1.0e6),
+    "stem_length": ("body length of the hip stem (with implant; default: the stem file's)", "mm", 0.0, 300.0),
 }
 #: Whole-number factors.
 INTEGER_FACTORS = ("k",)
@@ -34,12 +36,14 @@ CATEGORICAL_FACTORS = {
     "loads": "activities as load cases, e.g. \"stance,walking,stairs\" (femurbook.femur.loadcases); \"\" for the paper's",
     "contact": "hip contact: \"point\" (the paper's 7 nodes) or \"distributed\"",
     "supports": "\"fixed\" distal condyles (the paper's) or \"free\" (knee load, 3-2-1 support)",
+    "implant": "a hip stem file (TOML, as `femurbook run --implant`; \"default\" for the shipped one): the run is "
+               "the quick femur with the stem beside the intact one; \"\" for the intact femur alone",
 }
 CHOICES = {"contact": ("point", "distributed"), "supports": ("fixed", "free")}
 #: The value a factor has in a run that does not vary it (the paper's).
 DEFAULTS = {"target_strain": 1250e-6, "lazy_zone_low": 1000e-6, "lazy_zone_high": 1500e-6,
             "resorption_strain": 250e-6, "k": 16, "edge": None, "load_scale": 1.0, "surface": "", "loads": "",
-            "contact": "point", "supports": "fixed"}
+            "contact": "point", "supports": "fixed", "implant": "", "stem_E": None, "stem_length": None}
 #: Keys allowed in ``[base]`` besides the factors.
 BASE_KEYS = {"quick": bool, "max_iter": int, "figures": bool, "units": str, "side": str, "preset": str}
 
@@ -96,6 +100,10 @@ OUTPUTS = {
     "length": "femur length, mm",
     "head_diameter": "femoral head diameter, mm",
 }
+#: outputs of a run with an implant: bone volume change per Gruen zone (and all zones), % of the intact femur's
+OUTPUTS.update({f"gruen.{z}.{part}_change_pct": f"{part} bone volume in Gruen zone {z} with the stem, % change "
+                "against the intact femur (implant runs)" for z in ("1", "2", "3", "4", "5", "6", "7", "all")
+                for part in ("total", "trabecular", "cortical")})
 LANDMARK_OUTPUTS = ("neck_shaft_angle", "anteversion", "femoral_offset", "length", "head_diameter")
 DEFAULT_OUTPUTS = ("iterations", "effective_bars", "effective_fraction", "trabecular_volume_mm3",
                    "cortical_volume_mm3", "bvtv.10", "cortex.head_mm", "cortex.diaphysis_mm",

@@ -131,6 +131,8 @@ def execute_run(run_id: str, cfg: dict, folder: str) -> dict:
         folder.mkdir(parents=True, exist_ok=True)
         write_json(folder / "status.json", {"state": "running", "started": _now(), "host": platform.node(),
                                              "pid": os.getpid()})
+        if cfg.get("implant"):
+            return _execute_implant_run(run_id, cfg, folder, t0)
         model, edge = model_for(cfg)
         from ...method import presets
         from ...method.mechanostat import PAPER
@@ -165,6 +167,36 @@ def execute_run(run_id: str, cfg: dict, folder: str) -> dict:
             pass
         return {"id": run_id, "state": "failed", "error": err, "time_s": time.perf_counter() - t0,
                 "skipped": False, "note": note}
+
+
+def _execute_implant_run(run_id: str, cfg: dict, folder: Path, t0: float) -> dict:
+    """An implant run (:func:`femurbook.pipeline.operated.run_operated`): the operated quick femur
+    beside the intact one; its summary.json holds the zone changes as ``gruen.<zone>.<part>_change_pct``."""
+    from ...femur.stem_spec import read_stem_spec
+    from ...method import presets
+    from ...method.mechanostat import PAPER
+    from ..operated import run_operated
+
+    spec = read_stem_spec(None if cfg["implant"] == "default" else cfg["implant"])
+    changes = {k: v for k, v in (("E", cfg["stem_E"]), ("length", cfg["stem_length"])) if v is not None}
+    spec = spec.with_stem(**changes)
+    params = params_for(cfg, presets.parameters(cfg["preset"]) if cfg.get("preset") else PAPER)
+    with open(folder / "log.txt", "a") as log:
+        def say(msg):
+            print(msg, file=log, flush=True)
+
+        result = run_operated(spec, out=folder, force=True, params=params, progress=False,
+                              make_figures=cfg["figures"], log=say)
+    rows = dict(result["zones"], all=result["totals"])
+    summary = {"iterations": result["operated"]["iterations"], "converged": int(result["operated"]["converged"]),
+               "nodes": result["operated"]["nodes"], "total_bars": result["operated"]["bars"],
+               "total_shells": result["operated"]["shells"], "implant": result["stem"],
+               "gruen": {z: {f"{p}_change_pct": row[p]["change_pct"] for p in ("total", "trabecular", "cortical")}
+                         for z, row in rows.items()}}
+    write_json(folder / "summary.json", summary)
+    state = {"state": "done", "finished": _now(), "time_s": time.perf_counter() - t0}
+    write_json(folder / "status.json", state)
+    return {"id": run_id, "state": "done", "error": None, "time_s": state["time_s"], "skipped": False, "note": None}
 
 
 def _converged_thickness(folder: Path) -> np.ndarray:

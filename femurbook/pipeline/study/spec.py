@@ -65,6 +65,9 @@ class Study:
         if cfg["surface"]:
             p = Path(cfg["surface"])
             cfg["surface"] = str(p if p.is_absolute() else (self.folder / p).resolve())
+        if cfg["implant"] and cfg["implant"] != "default":
+            p = Path(cfg["implant"])
+            cfg["implant"] = str(p if p.is_absolute() else (self.folder / p).resolve())
         return cfg
 
 
@@ -223,10 +226,37 @@ def _check_run(study: Study, run: Run, lines=None):
                    "or supports changed", [], lines)
     if cfg["edge"] is not None and cfg["quick"]:
         _fail(src, "give either quick = true or an edge, not both", ["base", "quick"], lines)
+    _check_implant(src, run, cfg, lines)
     try:
         check_inputs(cfg["edge"], cfg["surface"] or None, cfg["units"], cfg["side"], cfg["modes"] or None)
     except FemurbookError as exc:
         _fail(src, f"{label}: {exc}", [], lines)
+
+
+def _check_implant(src, run: Run, cfg: dict, lines=None):
+    """An implant run's stem file read and its stem built now; stem factors only with an implant;
+    an implant run is the quick femur under the paper's loads."""
+    from ...femur.stem_spec import read_stem_spec
+
+    stem_keys = [k for k in ("stem_E", "stem_length") if cfg[k] is not None]
+    if not cfg["implant"]:
+        if stem_keys:
+            _fail(src, f"{run.id}: {stem_keys[0]} changes the hip stem: give implant too (a stem file, or \"default\")",
+                  ["factors", stem_keys[0]] if stem_keys[0] in run.values else ["base", stem_keys[0]], lines)
+        return
+    where = ["factors", "implant"] if "implant" in run.values else ["base", "implant"]
+    others = [k for k in ("surface", "loads", "edge") if cfg[k]] + [k for k in ("k", "load_scale") if
+                                                                     cfg[k] != DEFAULTS[k]] + (["modes"] if cfg["modes"] else [])
+    if others or cfg["contact"] != "point" or cfg["supports"] != "fixed":
+        name = (others or ["contact or supports"])[0]
+        _fail(src, f"{run.id}: an implant run is the quick femur under the paper's loads; {name} does not apply to it",
+              where, lines)
+    try:
+        spec = read_stem_spec(None if cfg["implant"] == "default" else cfg["implant"])
+        changes = {k: v for k, v in (("E", cfg["stem_E"]), ("length", cfg["stem_length"])) if v is not None}
+        spec.with_stem(**changes)
+    except FemurbookError as exc:
+        _fail(src, f"{run.id}: {exc}", where, lines)
 
 
 def _describe(values: dict) -> str:
