@@ -76,3 +76,34 @@ def test_a_folder_with_results_is_refused_before_any_work(tmp_path, capsys):
     assert main(["run", "--implant", "default", "--out", str(out), "--no-progress"]) == 2
     assert "already holds results" in capsys.readouterr().err
     assert (out / "operated.json").read_text() == "{}"
+
+
+def _study(tmp_path, text):
+    from femurbook.pipeline.study.spec import load_study
+
+    p = tmp_path / "study.toml"
+    p.write_text('[study]\nname = "stems"\ndesign = "grid"\n' + text)
+    return load_study(p)
+
+
+def test_a_study_over_stem_material_and_length(tmp_path):
+    (tmp_path / "stem.toml").write_text('[material]\nname = "cobalt-chrome"\nE = 210000.0\n')
+    s = _study(tmp_path, '[base]\nimplant = "stem.toml"\n[factors]\nstem_E = [110000.0, 20000.0]\n'
+                         'stem_length = [130.0, 150.0]\n[outputs]\ncollect = ["gruen.7.total_change_pct"]\n')
+    assert len(s.runs) == 4
+    cfg = s.run_config(s.runs[0])
+    assert cfg["implant"] == str((tmp_path / "stem.toml").resolve()) and cfg["stem_E"] in (110000.0, 20000.0)
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[factors]\nstem_E = [1e5]\n', r"stem_E changes the hip stem: give implant too"),
+    ('[base]\nimplant = "missing.toml"\n[factors]\nstem_E = [1e5]\n', r"no such file"),
+    ('[base]\nimplant = "default"\n[factors]\nstem_E = [110.0]\n', r"E = 110.0 is in MPa"),
+    ('[base]\nimplant = "default"\n[factors]\nk = [8]\n', r"an implant run is the quick femur.*k does not apply"),
+])
+def test_bad_implant_studies_are_refused_before_any_run(tmp_path, text, message):
+    from femurbook.pipeline.study import StudyError
+
+    with pytest.raises(StudyError, match=message) as err:
+        _study(tmp_path, text)
+    assert "\n" not in str(err.value)

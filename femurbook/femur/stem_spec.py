@@ -51,8 +51,17 @@ class StemSpec:
     path: str = "<stem>"
 
     def with_stem(self, **changes) -> "StemSpec":
-        """The same description with stem fields changed (e.g. ``E=210000.0``, ``length=150.0``)."""
-        return replace(self, stem=replace(self.stem, **changes))
+        """The same description with stem fields changed (e.g. ``E=210000.0``, ``length=150.0``),
+        checked as the file's keys are."""
+        known = dict(KEYS["stem"], E=KEYS["material"]["E"], nu=KEYS["material"]["nu"])
+        for key, v in changes.items():
+            if key not in known:
+                raise StemSpecError(f"a stem has no {key!r}; change one of {', '.join(known)}")
+            _value("the stem's", key, *known[key], v)
+        try:
+            return replace(self, stem=replace(self.stem, **changes))
+        except ParameterError as err:
+            raise StemSpecError(str(err)) from None
 
     def to_dict(self) -> dict:
         s, c = self.stem, self.osteotomy
