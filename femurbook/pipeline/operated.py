@@ -190,7 +190,7 @@ def _fmt(v, pct=False):
 def results_md(summary: dict) -> str:
     """The results page: the stem, the runs, the per-zone table and the totals, the files."""
     st = summary["stem"]
-    lines = [f"# The femur with a hip stem beside the intact femur", "",
+    lines = ["# The femur with a hip stem beside the intact femur", "",
              f"Stem: {st['name']} ({st['file']}); material {st['material']['name'] or 'not named'}, "
              f"E = {st['material']['E']:g} MPa, ν = {st['material']['nu']:g}"
              + (f" (source: {st['material']['source']})" if st['material']['source'] else "") + "; "
