@@ -21,7 +21,7 @@ with a fixed seed (the same mesh on every run of one machine and gmsh release).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -347,25 +347,17 @@ def _without(faces, other):
     return faces[np.array([tuple(r) not in b for r in a.tolist()], dtype=bool)] if len(faces) else faces
 
 
-def build_operated_model(stem: Stem | None = None, osteotomy: Osteotomy | None = None, edge: float = 9.0,
-                         stem_edge: float = 3.0, bar_radius: float = 0.1, shell_thickness: float = 0.1,
-                         k: int = 16) -> OperatedModel:
-    """The operated LLP26 mean left femur: bone bars and shells, stem tetrahedra, the paper's loads.
+#: polygon sides tried in turn for the stem's round sections when gmsh cannot mesh the operated
+#: femur with the stem's own (the first that meshes is used and recorded in ``info``)
+SEGMENT_RETRIES = (96, 128, 80)
+#: the starts of the mesh-stage errors that another polygon may avoid
+MESH_FAILURES = ("gmsh could not mesh", "gmsh did not re-mesh", "gmsh merged", "the cut femur and the stem do not close")
 
-    ``edge`` is the bone's surface edge (mm; the quick femur's 9 by default), ``stem_edge`` the
-    edge on and near the stem. The joint contact force of Table 1 is spread over the 7 stem-head
-    surface nodes nearest to where its line of action through the head centre enters the head;
-    the abductors and the iliotibial band act on the greater trochanter's tip and lateral point
-    (the finder of the intact femur); the nodes within 10 mm of the distal end are fixed.
-    """
+
+def _mesh_stage(v, f, lm, stem, osteotomy, edge, stem_edge, k):
+    """The booleans, the mesh and the bars of the operated femur with this ``stem``; GeometryError when one fails."""
     from ..method.network import knn_bars
-    from .model import femur_surface
 
-    stem = stem or Stem()
-    osteotomy = osteotomy or Osteotomy()
-    _positive("the mesh edge", edge)
-    _positive("the stem's mesh edge stem_edge", stem_edge)
-    v, f, lm = femur_surface()
     points, groups, inside, below = operated_surfaces(v, f, lm, stem, osteotomy)
     if abs(inside - below) > 1e-6 * below:
         raise GeometryError(f"the stem leaves the bone below the cut ({below - inside:.3g} mm³ of it lies outside "
@@ -388,6 +380,47 @@ def build_operated_model(stem: Stem | None = None, osteotomy: Osteotomy | None =
     if longest > 2.0 * max(edge, stem_edge):  # gmsh kept the booleans' slivers instead of re-meshing
         raise GeometryError(f"gmsh did not re-mesh the bone-stem interface (an edge of {longest:.0f} mm): "
                             "try a slightly different stem_edge or stem")
+    return nodes, bone_tets, stem_tets, interface, bars, through, shells, free_faces
+
+
+def build_operated_model(stem: Stem | None = None, osteotomy: Osteotomy | None = None, edge: float = 9.0,
+                         stem_edge: float = 3.0, bar_radius: float = 0.1, shell_thickness: float = 0.1,
+                         k: int = 16) -> OperatedModel:
+    """The operated LLP26 mean left femur: bone bars and shells, stem tetrahedra, the paper's loads.
+
+    ``edge`` is the bone's surface edge (mm; the quick femur's 9 by default), ``stem_edge`` the
+    edge on and near the stem. The joint contact force of Table 1 is spread over the 7 stem-head
+    surface nodes nearest to where its line of action through the head centre enters the head;
+    the abductors and the iliotibial band act on the greater trochanter's tip and lateral point
+    (the finder of the intact femur); the nodes within 10 mm of the distal end are fixed.
+    If gmsh cannot mesh the femur with the stem's round sections as given, the sections of
+    :data:`SEGMENT_RETRIES` sides are tried in turn (the same stem up to its polygon's area
+    deficit); ``info["stem_segments"]`` and the model's ``stem`` say which was used.
+    """
+    from .model import femur_surface
+
+    stem = stem or Stem()
+    osteotomy = osteotomy or Osteotomy()
+    _positive("the mesh edge", edge)
+    _positive("the stem's mesh edge stem_edge", stem_edge)
+    v, f, lm = femur_surface()
+    tried = []
+    for n in dict.fromkeys((stem.segments,) + SEGMENT_RETRIES):
+        try:
+            used = stem if n == stem.segments else replace(stem, segments=n)
+            nodes, bone_tets, stem_tets, interface, bars, through, shells, free_faces = _mesh_stage(
+                v, f, lm, used, osteotomy, edge, stem_edge, k)
+            stem = used
+            break
+        except GeometryError as err:
+            if not str(err).startswith(MESH_FAILURES):
+                raise
+            tried.append(f"{n} sides: {err}")
+    else:
+        raise GeometryError(f"gmsh could not mesh the operated femur with its stem's sections of "
+                            f"{', '.join(str(n) for n in dict.fromkeys((stem.segments,) + SEGMENT_RETRIES))} sides "
+                            f"({tried[0]}); change the stem's length, widths or stem_edge slightly")
+    stem_nodes = np.unique(stem_tets)
     # loads
     jcf = TABLE1["joint_contact"]
     u = jcf / np.linalg.norm(jcf)
@@ -417,7 +450,8 @@ def build_operated_model(stem: Stem | None = None, osteotomy: Osteotomy | None =
     info = {"edge": edge, "stem_edge": stem_edge, "nodes": int(len(nodes)), "bone_tets": int(len(bone_tets)),
             "stem_tets": int(len(stem_tets)), "interface_nodes": int(len(interface)), "bars": int(len(bars)),
             "bars_through_stem": int(through.sum()), "shells": int(len(shells)), "stem_free_faces": int(len(free_faces)),
-            "stem_volume_closed_form": stem.volume(lm)}
+            "stem_volume_closed_form": stem.volume(lm),
+            "stem_segments": stem.segments}
     return OperatedModel(nodes=nodes, bars=bars, shells=shells, bar_radius=np.full(len(bars), float(bar_radius)),
                          shell_thickness=np.full(len(shells), float(shell_thickness)), bone_tets=bone_tets,
                          stem_tets=stem_tets, interface=interface, fixed=fixed, load_nodes=load_nodes,

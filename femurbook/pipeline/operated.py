@@ -73,10 +73,10 @@ def shielding_run(spec, params=PAPER, progress: bool = False, log=print, intact=
     log(f"building the operated femur ({spec.name})")
     m = build_operated_model(spec.stem, spec.osteotomy, edge=spec.edge, stem_edge=spec.stem_edge)
     if intact is None:
-        q = build_intact_reference(spec.stem, edge=spec.edge, stem_edge=spec.stem_edge)
+        q = build_intact_reference(m.stem, edge=spec.edge, stem_edge=spec.stem_edge)  # the stem as meshed
     else:
         q, ri = intact
-        if q.info.get("reference_for_stem") != repr(replace(spec.stem, E=q_stem_E(q), nu=q_stem_nu(q))):
+        if q.info.get("reference_for_stem") != repr(replace(m.stem, E=q_stem_E(q), nu=q_stem_nu(q))):
             raise FemurbookError("the intact femur given was meshed for a stem of another shape or size; "
                                  "leave intact out to mesh one for this stem")
     times["build"] = time.perf_counter() - t
@@ -98,7 +98,10 @@ def shielding_run(spec, params=PAPER, progress: bool = False, log=print, intact=
         return {"iterations": res.iterations, "converged": bool(res.converged), "nodes": int(len(model.nodes)),
                 "bars": int(len(model.bars)), "shells": int(len(model.shells))}
 
-    return {"table": table, "totals": table_totals(table), "operated": run_info(m, ro), "intact": run_info(q, ri),
+    info = run_info(m, ro)
+    info["stem_segments"] = m.stem.segments
+
+    return {"table": table, "totals": table_totals(table), "operated": info, "intact": run_info(q, ri),
             "models": {"operated": m, "intact": q}, "results": {"operated": ro, "intact": ri}, "times_s": times}
 
 
