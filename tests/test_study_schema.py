@@ -97,7 +97,8 @@ def _error(tmp_path, text) -> str:
      ", line 3: factor mode_2 range: expected [low, high] (two values), found [-1.0] (a list)"),
     ('[factors]\nk = [12]\nwhen = 2024-05-01\n',
      ", line 3: unknown factor 'when'; expected one of: target_strain, lazy_zone_low, lazy_zone_high, "
-     "resorption_strain, k, edge, load_scale, surface, loads, contact, supports, mode_1 ... mode_26"),
+     "resorption_strain, k, edge, load_scale, stem_E, stem_length, surface, loads, contact, supports, implant, "
+     "mode_1 ... mode_26"),
     ('[factors]\nk = [12]\n[factor]\n', ", line 3: unknown table [factor] (did you mean 'factors'?); a study file "
                                          "has the tables [study], [base], [factors], [outputs]"),
     ('[study]\nname = "x"\n', ": the file has no [factors] table: expected a table of at least one factor to vary"),
@@ -182,8 +183,11 @@ def test_the_schema_is_a_valid_json_schema_naming_every_factor_and_output():
     schema = study_schema()
     Draft202012Validator.check_schema(schema)
     v = Draft202012Validator(schema)
+    # the stem factors have no paper value (None: the stem file's); the default stem's stands in
+    stem = {"stem_E": 110000.0, "stem_length": 130.0}
     for name in known_factors():    # the paper's value of every factor is a valid level, and a valid [base] value
-        paper = 0.0 if name.startswith("mode_") else PAPER_EDGE if name == "edge" else DEFAULTS[name]
+        paper = (0.0 if name.startswith("mode_") else PAPER_EDGE if name == "edge" else stem[name] if name in stem
+                 else DEFAULTS[name])
         assert v.is_valid({"base": {name: paper}, "factors": {name: [paper]}}), name
         assert not v.is_valid({"factors": {name + "x": [paper]}})
     assert schema["properties"]["outputs"]["properties"]["collect"]["items"]["enum"] == list(OUTPUTS)
