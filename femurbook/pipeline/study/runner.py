@@ -191,6 +191,7 @@ def _execute_implant_run(run_id: str, cfg: dict, folder: Path, t0: float) -> dic
     summary = {"iterations": result["operated"]["iterations"], "converged": int(result["operated"]["converged"]),
                "nodes": result["operated"]["nodes"], "total_bars": result["operated"]["bars"],
                "total_shells": result["operated"]["shells"], "implant": result["stem"],
+               "wall_time_s": result["times_s"]["wall"],
                "gruen": {z: {f"{p}_change_pct": row[p]["change_pct"] for p in ("total", "trabecular", "cortical")}
                          for z, row in rows.items()}}
     write_json(folder / "summary.json", summary)
