@@ -441,14 +441,6 @@ def build_operated_model(stem: Stem | None = None, osteotomy: Osteotomy | None =
     fixed = fixed_nodes(nodes)
     if np.isin(fixed, stem_nodes).any():
         raise GeometryError("the stem reaches the fixed distal end of the femur: make it shorter")
-    # a bone node whose every bar passed through the stem, off the surface, joins no element: it
-    # carries nothing and is held where it is (else the structure would have a free node)
-    joined = np.zeros(len(nodes), dtype=bool)
-    joined[np.concatenate([bars.ravel(), shells.ravel(), stem_tets.ravel()])] = True
-    loose = np.flatnonzero(~joined)
-    if np.isin(loose, load_nodes).any():
-        raise GeometryError("a loaded node of the operated femur joins no element: change the stem or stem_edge slightly")
-    fixed = np.union1d(fixed, loose)
     land = dict(lm)
     land.update({f"stem_{key}": val for key, val in g.items()})
     normal, offset = cut_plane(osteotomy, lm)
@@ -459,7 +451,7 @@ def build_operated_model(stem: Stem | None = None, osteotomy: Osteotomy | None =
             "stem_tets": int(len(stem_tets)), "interface_nodes": int(len(interface)), "bars": int(len(bars)),
             "bars_through_stem": int(through.sum()), "shells": int(len(shells)), "stem_free_faces": int(len(free_faces)),
             "stem_volume_closed_form": stem.volume(lm),
-            "stem_segments": stem.segments, "unjoined_nodes": int(len(loose))}
+            "stem_segments": stem.segments}
     return OperatedModel(nodes=nodes, bars=bars, shells=shells, bar_radius=np.full(len(bars), float(bar_radius)),
                          shell_thickness=np.full(len(shells), float(shell_thickness)), bone_tets=bone_tets,
                          stem_tets=stem_tets, interface=interface, fixed=fixed, load_nodes=load_nodes,
