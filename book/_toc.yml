@@ -15,6 +15,7 @@ parts:
       - file: 08-loads-and-supports
       - file: 09-beams
       - file: 10-many-femurs
+      - file: 11-hip-replacement
   - caption: Appendices
     chapters:
       - file: 90-appendix-elements

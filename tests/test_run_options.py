@@ -99,3 +99,12 @@ def test_the_study_runner_passes_every_run_option_it_varies(tmp_path, monkeypatc
     assert seen["trabeculae"] == "beams" and seen["stimulus"] == "daily" and seen["contact"] == "distributed"
     assert seen["supports"] == "fixed" and seen["cycles"] == {"walking": 6000.0, "stairs": 50.0}
     assert seen["loads"] == "walking,stairs"
+
+
+def test_an_implant_run_refuses_the_run_options_it_does_not_take():
+    for name, value in (("trabeculae", "beams"), ("stimulus", "daily"), ("contact", "distributed")):
+        factors = {name: [value], "implant": ["default"]}
+        base = {**BASE, "loads": "walking", "cycles": "walking=6000"} if name == "stimulus" else BASE
+        with pytest.raises(StudyError, match=r"an implant run is the quick femur under the paper's loads; "
+                                             r"(loads|cycles|trabeculae|stimulus|contact) does not apply"):
+            parse_study(_study(factors, base=base))

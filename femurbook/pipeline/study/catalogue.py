@@ -26,6 +26,8 @@ NUMERIC_FACTORS = {
     "k": ("nearest neighbours each node is joined to by bars (paper: 16)", "", 3, 64),
     "edge": ("target tet edge of the mesh", "mm", 0.0, 20.0),
     "load_scale": ("factor on every Table 1 load (1: the paper's load case)", "", 0.0, 10.0),
+    "stem_E": ("Young's modulus of the hip stem (with implant; default: the stem file's)", "MPa", 0.0, 1.0e6),
+    "stem_length": ("body length of the hip stem (with implant; default: the stem file's)", "mm", 0.0, 300.0),
 }
 #: Whole-number factors.
 INTEGER_FACTORS = ("k",)
@@ -35,12 +37,14 @@ CATEGORICAL_FACTORS = {
     "surface": "a closed femur surface file (STL, OBJ, PLY, VTK); \"\" for the LLP26 femur",
     "loads": "activities as load cases, e.g. \"stance,walking,stairs\" (femurbook.femur.loadcases); \"\" for the paper's",
     "cycles": "cycles per day of the activities for stimulus \"daily\", e.g. \"walking=6000,stairs=50\"; \"\" for none",
+    "implant": "a hip stem file (TOML, as `femurbook run --implant`; \"default\" for the shipped one): the run is "
+               "the quick femur with the stem beside the intact one; \"\" for the intact femur alone",
 } | {o.name: " or ".join(f'"{c}"' for c in o.choices) + ": " + o.help for o in STUDY_CHOICES.values()}
 CHOICES = {o.name: o.choices for o in STUDY_CHOICES.values()}
 #: The value a factor has in a run that does not vary it (the paper's).
 DEFAULTS = {"target_strain": 1250e-6, "lazy_zone_low": 1000e-6, "lazy_zone_high": 1500e-6,
             "resorption_strain": 250e-6, "k": 16, "edge": None, "load_scale": 1.0, "surface": "", "loads": "",
-            "cycles": ""} | {o.name: o.default for o in STUDY_CHOICES.values()}
+            "cycles": "", "implant": "", "stem_E": None, "stem_length": None} | {o.name: o.default for o in STUDY_CHOICES.values()}
 #: Keys allowed in ``[base]`` besides the factors.
 BASE_KEYS = {"quick": bool, "max_iter": int, "figures": bool, "units": str, "side": str, "preset": str}
 
@@ -97,6 +101,10 @@ OUTPUTS = {
     "length": "femur length, mm",
     "head_diameter": "femoral head diameter, mm",
 }
+#: outputs of a run with an implant: bone volume change per Gruen zone (and all zones), % of the intact femur's
+OUTPUTS.update({f"gruen.{z}.{part}_change_pct": f"{part} bone volume in Gruen zone {z} with the stem, % change "
+                "against the intact femur (implant runs)" for z in ("1", "2", "3", "4", "5", "6", "7", "all")
+                for part in ("total", "trabecular", "cortical")})
 LANDMARK_OUTPUTS = ("neck_shaft_angle", "anteversion", "femoral_offset", "length", "head_diameter")
 DEFAULT_OUTPUTS = ("iterations", "effective_bars", "effective_fraction", "trabecular_volume_mm3",
                    "cortical_volume_mm3", "bvtv.10", "cortex.head_mm", "cortex.diaphysis_mm",
