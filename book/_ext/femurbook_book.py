@@ -96,26 +96,59 @@ def _widget_state(env, docname) -> dict:
     return json.loads(entry[1]["body"])
 
 
+def _figure_alts(app, docname) -> dict[str, str]:
+    """The alt text of each named figure of a chapter, from its cells' ``mystnb.image.alt``."""
+    import jupytext
+
+    path = Path(app.env.doc2path(docname))
+    if path.suffix != ".md":
+        return {}
+    alts = {}
+    for cell in jupytext.read(path).cells:
+        meta = cell.get("metadata", {}).get("mystnb", {})
+        name, alt = (meta.get("figure") or {}).get("name"), (meta.get("image") or {}).get("alt")
+        if name and alt:
+            alts[nodes.fully_normalize_name(str(name))] = str(alt)
+    return alts
+
+
 def static_widgets(app, doctree) -> None:
-    """Replace each widget view in the page by its saved figure and a note."""
+    """Replace each widget view in the page by its saved figure and a note.
+
+    Inside a numbered figure (the cell's ``mystnb.figure``) the pictures stay in the figure, with
+    the alt text of the cell's ``mystnb.image``, and the note follows the figure."""
     docname = app.env.docname
     raws = [n for n in doctree.findall(nodes.raw) if WIDGET_VIEW in n.astext()]
     if not raws:
         return
     state = _widget_state(app.env, docname)
+    alts = None
     for raw in raws:
         m = _VIEW.search(raw.astext())
         model_id = json.loads(m.group(1)).get("model_id") if m else None
+        figure = next((a for a in _ancestors(raw) if isinstance(a, nodes.figure)), None)
+        alt = "the interactive figure at its starting values"
+        if figure is not None and figure["names"]:
+            alts = _figure_alts(app, docname) if alts is None else alts
+            alt = alts.get(figure["names"][0], alt)
         note = nodes.note("", nodes.paragraph(text=NOTE))
-        new = [note]
+        new = [] if figure is not None else [note]
         for kind, data in widget_outputs(state, model_id) if model_id else []:
             if kind == "text":
                 new.append(nodes.literal_block(data, data.rstrip("\n"), classes=["output", "stream"]))
                 continue
             base64.b64decode(data, validate=True)  # a corrupt figure fails the build here, not in a browser
-            new.append(nodes.raw("", f'<img class="femurbook-widget-figure" alt="the interactive figure at its '
-                                     f'starting values" src="data:image/png;base64,{data}">', format="html"))
+            new.append(nodes.raw("", f'<img class="femurbook-widget-figure" alt="{html.escape(alt)}" '
+                                     f'src="data:image/png;base64,{data}">', format="html"))
         raw.replace_self(new)
+        if figure is not None:
+            figure.parent.insert(figure.parent.index(figure) + 1, note)
+
+
+def _ancestors(node):
+    while node.parent is not None:
+        node = node.parent
+        yield node
 
 
 def page_scripts(app, pagename, templatename, context, doctree) -> None:
