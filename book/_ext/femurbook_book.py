@@ -5,7 +5,8 @@
   (``mathjax_path`` points there), so no page fetches it from the web.
 * No script reaches for the web: thebe's loader (a live kernel from a CDN) is dropped, and a
   script registered twice is written once.
-* Citations read as in the chapters' prose: Frost (2003), (Bergmann et al., 2001).
+* Citations read as in the chapters' prose: Frost (2003), (Bergmann et al., 2001), each one link;
+  the reference list is in author-year order without numbers (``static/femurbook.css``).
 * Widgets become their static figure: an ipywidgets output cannot move without a kernel, so it
   is replaced by the figure its default values drew when the chapter was executed (found in
   the notebook's saved widget state) and a note to open the chapter in JupyterLab.
@@ -164,15 +165,27 @@ def page_scripts(app, pagename, templatename, context, doctree) -> None:
 
 
 def _register_citation_style() -> None:
-    """``bibtex_reference_style = "femurbook"``: author-year in round brackets, Frost (2003), (Frost, 2003)."""
+    """``bibtex_reference_style = "femurbook"``: author-year in round brackets, Frost (2003), (Frost, 2003),
+    the whole citation one link (the textual style of sphinxcontrib-bibtex links the year alone)."""
     from dataclasses import dataclass, field
 
     from sphinxcontrib.bibtex.plugin import register_plugin
-    from sphinxcontrib.bibtex.style.referencing import BracketStyle
+    from sphinxcontrib.bibtex.style.referencing import BracketStyle, GroupReferenceStyle
     from sphinxcontrib.bibtex.style.referencing.author_year import AuthorYearReferenceStyle
+    from sphinxcontrib.bibtex.style.referencing.basic_author_year import BasicAuthorYearTextualReferenceStyle
+    from sphinxcontrib.bibtex.style.template import join, join2, post_text, pre_text, reference, year
 
     def round_brackets():
         return BracketStyle(left="(", right=")")
+
+    @dataclass
+    class LinkedTextual(BasicAuthorYearTextualReferenceStyle):
+        def inner(self, role_name):
+            return reference[join(sep=self.text_reference_sep)[
+                self.person.author_or_editor_or_title(full="s" in role_name),
+                join[self.bracket.left,
+                     join2(sep1=self.pre_text_sep, sep2=self.post_text_sep)[pre_text, year, post_text],
+                     self.bracket.right]]]
 
     @dataclass
     class RoundAuthorYear(AuthorYearReferenceStyle):
@@ -182,11 +195,30 @@ def _register_citation_style() -> None:
         bracket_label: BracketStyle = field(default_factory=round_brackets)
         bracket_year: BracketStyle = field(default_factory=round_brackets)
 
+        def __post_init__(self):
+            super().__post_init__()        # the author-year styles, each for its roles
+            textual = next(st for st in self.styles if isinstance(st, BasicAuthorYearTextualReferenceStyle))
+            linked = LinkedTextual(bracket=textual.bracket, person=textual.person,
+                                   text_reference_sep=textual.text_reference_sep,
+                                   pre_text_sep=textual.pre_text_sep, post_text_sep=textual.post_text_sep)
+            self.styles[self.styles.index(textual)] = linked
+            GroupReferenceStyle.__post_init__(self)   # the textual roles now name the linked style
+
     register_plugin("sphinxcontrib.bibtex.style.referencing", "femurbook", RoundAuthorYear, force=True)
+
+
+#: the book's own style sheet (the reference list without numbers)
+STATIC = Path(__file__).parent / "static"
+
+
+def add_static(app, config) -> None:
+    config.html_static_path.append(str(STATIC))
 
 
 def setup(app):
     _register_citation_style()
+    app.connect("config-inited", add_static)
+    app.add_css_file("femurbook.css")
     app.connect("doctree-read", static_widgets)
     app.connect("html-page-context", page_scripts)
     app.connect("build-finished", copy_mathjax)
