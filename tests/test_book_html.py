@@ -3,8 +3,10 @@
 Serves ``book/_build/html`` on 127.0.0.1 and opens every chapter page and the references:
 no console errors, no request leaving localhost, every image loaded, every formula typeset
 by the local MathJax without an error node, no raw MyST markup on the page, every internal
-link pointing at a page and anchor that exist, dropdowns that open. A screenshot of each page
-goes to ``book/_build/screenshots/``.
+link pointing at a page and anchor that exist, dropdowns that open. At a phone's, a tablet's and a
+desktop's width every figure is a numbered, captioned figure with alt text, shown large enough to
+read, and the page leaks no markup (a literal ``$...$``, an object's repr, raw MyST, a citation
+typed as text). A screenshot of each page goes to ``book/_build/screenshots/``.
 
 Skipped when the book has not been built (``python -m femurbook book``) or when Chromium,
 chromedriver or Selenium is missing; with ``FEMURBOOK_BOOK_CHECK=1`` (set by ``.ci/run``)
@@ -217,6 +219,112 @@ def test_page_in_chromium(site, page):
             const d = document.querySelector('details.sd-dropdown, details.dropdown');
             const was = d.open; d.querySelector('summary').click(); return [was, d.open];""")
         assert opened == [False, True], f"{page}: the first dropdown does not open on a click"
+
+
+#: Window widths a reader has: a phone, a tablet, a desktop (px).
+WIDTHS = (400, 900, 1400)
+#: A figure shown narrower than this share of its natural width is too small to read: its fonts,
+#: drawn at 9 pt or more for a column about 750 px wide, would fall below about 6 pt.
+SMALLEST_SCALE = 0.6
+#: Pages not yet written to the figure and citation conventions (numbered, captioned figures with
+#: alt text; citations through the bibliography). The integrator empties this set.
+UNCONVERTED = {
+    "08-beyond-the-paper.html",   # being split into chapters 8 and 9 elsewhere
+    "09-many-femurs.html",        # being renamed to chapter 10 elsewhere
+}
+#: an object's default repr, printed by a cell whose last line returns an object
+OBJECT_REPR = re.compile(r"<[\w.]+ at 0x[0-9a-f]+>")
+#: inline or display math that MathJax did not typeset: dollars around something formula-like
+LITERAL_MATH = re.compile(r"\$[^$\s][^$\n]{0,300}?[^$\s]\$|\$\$")
+#: MyST roles and directives that may appear without a backtick in prose (never in code: see RAW_MYST)
+RAW_ROLE = re.compile(r"\{cite:[a-z]+\}|\{(?:ref|numref|eq|doc)\}")
+#: a citation typed as text, not made by the bibliography: Frost (2003), Frost 2003,
+#: Bergmann et al. 2001, (Bergmann et al., 2001), Smith and Jones (1999), (Frost, 2003)
+_NAME = r"[A-Z][a-zà-ÿ'’-]+(?: [A-Z][a-zà-ÿ'’-]+)?"
+PLAIN_CITATION = re.compile(
+    rf"\b{_NAME} et al\.?,? \(?(?:1[6-9]|20)\d\d[a-z]?\b"                   # Bergmann et al. 2001
+    rf"|\b{_NAME} (?:and|&) {_NAME},? \(?(?:1[6-9]|20)\d\d[a-z]?\b"          # Smith and Jones (1999)
+    rf"|\b{_NAME},? \((?:1[6-9]|20)\d\d[a-z]?[,;)]"                           # Frost (2003)
+    rf"|\(\s*{_NAME},? (?:1[6-9]|20)\d\d[a-z]?[,;)]")                         # (Frost, 2003)
+
+FIGURES = """
+const main = document.querySelector('main') || document.body;
+const article = main.querySelector('article') || main;
+return Array.from(article.querySelectorAll('img')).map(img => {
+  const fig = img.closest('figure');
+  const cap = fig && fig.querySelector('figcaption');
+  const column = (img.closest('.cell_output, .output, figure') || article).parentElement.clientWidth;
+  return {src: (img.getAttribute('src') || '').slice(0, 60), alt: img.getAttribute('alt') || '',
+          shown: img.getBoundingClientRect().width, natural: img.naturalWidth, column: column,
+          visible: img.getClientRects().length > 0 && !img.closest('details:not([open])'),
+          number: cap ? (cap.querySelector('.caption-number') || {textContent: ''}).textContent.trim() : '',
+          caption: cap ? (cap.querySelector('.caption-text') || {textContent: ''}).textContent.trim() : ''};
+});
+"""
+
+#: the page's text a reader reads as prose: without code, formulas, links and the reference list
+UNLINKED_PROSE = """
+const c = (document.querySelector('main') || document.body).cloneNode(true);
+c.querySelectorAll('pre, code, .highlight, mjx-container, a, .citation, .bibliography, nav, .toc')
+ .forEach(e => e.remove());
+return c.textContent.replace(/\\s+/g, ' ');
+"""
+
+
+def _open(driver, base, page, width):
+    driver.set_window_size(width, 1000)
+    driver.get(base + page)
+    assert driver.execute_async_script(WAIT_FOR_PAGE) == "ok"
+
+
+@pytest.mark.parametrize("width", WIDTHS)
+@pytest.mark.parametrize("page", PAGES)
+def test_figures_are_numbered_captioned_described_and_legible(site, page, width):
+    """Every picture on the page is a numbered figure with a caption and alt text, and is shown at
+    60 % of its natural width or more (on a phone, where no figure fits, it fills the column)."""
+    base, driver = site
+    if not (HTML / page).exists():
+        _unavailable(f"{page} is not in the built book: rebuild it (python -m femurbook book)")
+    try:
+        _open(driver, base, page, width)
+        figures = driver.execute_script(FIGURES)
+    finally:
+        driver.set_window_size(1280, 1000)
+    problems = []
+    for f in figures:
+        what = f"{f['number'] or 'an image'} ({f['src']})"
+        if page not in UNCONVERTED:
+            if not re.fullmatch(r"Fig\. ?\d+(\.\d+)*", f["number"]):
+                problems.append(f"{what} is not in a numbered figure")
+            if len(f["caption"]) < 20:
+                problems.append(f"{what} has no caption (a sentence on what to look at)")
+            alt = f["alt"].strip()
+            if len(alt) < 20 or re.fullmatch(r"\S+\.(?:png|jpe?g|gif|svg)|[\w./\\-]+", alt):
+                problems.append(f"{what}: alt text {alt!r} does not describe the picture")
+        if f["visible"] and f["natural"] > 0:
+            fills_column = f["shown"] >= 0.95 * min(f["column"], f["natural"])
+            if f["shown"] < SMALLEST_SCALE * f["natural"] and not (width < 600 and fills_column):
+                problems.append(f"{what} shown at {f['shown']:.0f} px of its {f['natural']} px "
+                                f"({f['shown'] / f['natural']:.0%}) at {width} px: too wide for the column")
+    assert not problems, f"{page} at {width} px:\n  " + "\n  ".join(problems)
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_no_markup_leaks_into_the_page(site, page):
+    """No literal $...$, no object repr (a cell's last line left without ``;``), no raw MyST role,
+    no citation typed as text instead of made by the bibliography."""
+    base, driver = site
+    if not (HTML / page).exists():
+        _unavailable(f"{page} is not in the built book: rebuild it (python -m femurbook book)")
+    _open(driver, base, page, 1280)
+    info = driver.execute_script(INSPECT)
+    prose = driver.execute_script(UNLINKED_PROSE)
+    leaks = sorted(set(OBJECT_REPR.findall(info["text"])))
+    leaks += sorted(set(LITERAL_MATH.findall(info["prose"])))
+    leaks += sorted(set(RAW_ROLE.findall(info["prose"])))
+    if page not in UNCONVERTED and page != "references.html":
+        leaks += [f"plain-text citation {m!r}" for m in sorted(set(PLAIN_CITATION.findall(prose)))]
+    assert not leaks, f"markup leaked into {page}: {leaks[:8]}"
 
 
 def test_search_finds_the_mechanostat(site):

@@ -68,3 +68,84 @@ def test_slice_segments_draw_what_a_line_collection_of_the_segments_draws():
     differ = np.any(lines != paths, axis=2)
     assert differ.mean() < 0.06 and np.abs(lines - paths).mean() < 1.0, (differ.mean(), np.abs(lines - paths).mean())
     assert np.any(lines != 255)
+
+
+# ---------------------------------------------------------------- figures made for the book's column
+#: the web book's text column (px) and the resolution the chapters' figures are drawn at (dpi):
+#: a figure wider than the column is shrunk, and so are its fonts
+BOOK_COLUMN_PX, BOOK_DPI = 800, 100
+#: the smallest text a reader of the column can read comfortably (pt at the figure's natural size)
+SMALLEST_READABLE_PT = 9
+
+
+def _history(n=12):
+    it = np.arange(n)
+    fall = np.exp(-it / 3.0)
+    return {"iteration": it, "effective_bars": 5000 + 3000 * fall, "trabecular_volume_mm3": 2e4 + 1e4 * fall,
+            "cortical_volume_mm3": 1e5 - 5e4 * fall, "bars_unchanged": 1 - 0.5 * fall,
+            "shells_unchanged": 1 - 0.4 * fall, "effective_change": 0.2 * fall + 1e-4,
+            "bar_strain_p05": np.full(n, 3e-4), "bar_strain_p50": 1.2e-3 + 1e-2 * fall,
+            "bar_strain_p95": np.full(n, 2e-3), "shell_strain_p50": np.full(n, 1.3e-3)}
+
+
+def _book_figures():
+    """The package's figures, each drawn from a small input of its kind."""
+    rng = np.random.default_rng(0)
+    nodes = np.array([[0, 0, 0], [10, 0, 0], [0, 10, 0], [0, 0, 40]], float)
+    shells = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3]])
+    rows = [{"state": "done", "target": t, "edge": e, "out": t * e + rng.normal()}
+            for t in (1000, 1250, 1500) for e in (4.0, 5.0)]
+    src = [{"output": o, "factor": f, "src": v} for o, f, v in
+           (("trabecular_volume_mm3", "target", 0.8), ("trabecular_volume_mm3", "edge", -0.3),
+            ("bvtv.10", "target", 0.5), ("bvtv.10", "edge", 0.1))]
+    block = np.array([[0, 0, 0], [10, 0, 0], [10, 0, 30], [0, 0, 30]], float)
+    return {"mechanostat_zones": plots.mechanostat_zones(),
+            "coronal_slice": plots.coronal_slice(block, np.array([[0, 2], [1, 3], [0, 1]]), np.full(3, 0.5)),
+            "convergence_history": plots.convergence_history(_history(), paper={"effective_bars": 6000}),
+            "cortical_thickness_map": plots.cortical_thickness_map(nodes, shells, np.array([0.5, 1, 2, 3])),
+            "study_scatter": plots.study_scatter(rows, ["target", "edge"], ["out"]),
+            "sensitivity_ranking": plots.sensitivity_ranking(src)}
+
+
+def test_the_package_s_figures_fit_the_book_s_column_with_readable_labelled_text():
+    """No figure wider than the column at the book's resolution; every text at 9 pt or more and
+    inside the picture (none cut at an edge); every axis with tick labels names what it shows."""
+    figures = _book_figures()
+    try:
+        for name, fig in figures.items():
+            fig.set_dpi(BOOK_DPI)
+            fig.canvas.draw()
+            renderer = fig.canvas.get_renderer()
+            width_px = fig.get_size_inches()[0] * BOOK_DPI
+            assert width_px <= BOOK_COLUMN_PX, f"{name}: {width_px:.0f} px wide, the column is {BOOK_COLUMN_PX}"
+            for text in fig.findobj(matplotlib.text.Text):
+                if text.get_visible() and text.get_text().strip():
+                    assert text.get_fontsize() >= SMALLEST_READABLE_PT, \
+                        f"{name}: {text.get_text()!r} at {text.get_fontsize():.1f} pt"
+            drawn, page = fig.get_tightbbox(renderer), fig.bbox_inches   # what is drawn, in inches
+            assert drawn.x0 >= -0.02 and drawn.y0 >= -0.02 and drawn.x1 <= page.x1 + 0.02 \
+                and drawn.y1 <= page.y1 + 0.02, f"{name}: something is drawn off the figure ({drawn})"
+            for ax in fig.axes:
+                if not ax.axison or ax.get_label() == "<colorbar>":
+                    continue
+                if any(t.get_text() for t in ax.get_xticklabels()) and ax.get_xlabel() == "":
+                    # a shared x axis is named once, under the bottom row
+                    assert not ax.get_subplotspec() or not ax.get_subplotspec().is_last_row() , \
+                        f"{name}: an x axis without a label"
+                if any(t.get_text() for t in ax.get_yticklabels()):
+                    assert ax.get_ylabel(), f"{name}: a y axis without a label"
+    finally:
+        for fig in figures.values():
+            plt.close(fig)
+
+
+def test_a_strain_label_near_the_right_edge_is_drawn_inside_the_axes():
+    """Figure 4's fracture strain (25,000 µε, near the end of the axis) keeps its label in the axes."""
+    fig = plots.mechanostat_zones()
+    try:
+        fig.canvas.draw()
+        ax = fig.axes[0]
+        (label,) = [t for t in ax.texts if t.get_text().startswith("fracture")]
+        assert label.get_window_extent().x1 <= ax.get_window_extent().x1 + 1
+    finally:
+        plt.close(fig)

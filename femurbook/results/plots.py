@@ -1,11 +1,20 @@
 """Figures of the paper and of a run: Figure 4 (zones), Figures 5 and 6 (coronal slices),
 convergence history, cortical thickness map. Matplotlib only; every function takes an
-optional ``ax`` and returns the figure, so chapters and the CLI share them."""
+optional ``ax`` and returns the figure, so chapters and the CLI share them.
+
+Each figure is drawn for the web book's column, about 750 px (7.5 in at 100 dpi) wide: no wider
+than :data:`COLUMN_WIDTH`, no text smaller than :data:`SMALLEST_FONT`, legends beside the data."""
 from __future__ import annotations
 
 import numpy as np
 
 from ..method.mechanostat import PAPER, AdaptationParameters, Mechanostat, effective_bars
+
+
+#: the widest figure (in) the book's column shows at its natural size
+COLUMN_WIDTH = 8.0
+#: the smallest font (pt) of any text in a figure
+SMALLEST_FONT = 9
 
 
 def _plt():
@@ -24,7 +33,7 @@ def mechanostat_zones(mechanostat: Mechanostat = PAPER.mechanostat, ax=None, str
     A(i+1)/A(i) = |ε|/ε(target) the rule applies (1 in the lazy zone)."""
     plt = _plt()
     if ax is None:
-        fig, ax = plt.subplots(figsize=(8, 3.6))
+        fig, ax = plt.subplots(figsize=(COLUMN_WIDTH, 3.8))
     fig = ax.figure
     m = mechanostat
     ue = 1e6
@@ -38,8 +47,10 @@ def mechanostat_zones(mechanostat: Mechanostat = PAPER.mechanostat, ax=None, str
                                 (m.fracture_strain, "fracture", ":")):
         if lo < value < hi:
             ax.axvline(value * ue, color="k", ls=style, lw=1)
-            ax.text(value * ue, 0.97, f" {label}\n {value * ue:,.0f} µε", va="top", fontsize=8,
-                    transform=ax.get_xaxis_transform())
+            right = np.log(value / lo) / np.log(hi / lo) > 0.8   # near the right edge: the label goes left
+            ax.text(value * ue, 0.97, f"{label} \n{value * ue:,.0f} µε " if right else f" {label}\n {value * ue:,.0f} µε",
+                    va="top", ha="right" if right else "left", multialignment="right" if right else "left",
+                    fontsize=SMALLEST_FONT, transform=ax.get_xaxis_transform())
     ax.set_xscale("log")
     ax.set_xlim(lo * ue, hi * ue)
     ax.set_xlabel("absolute strain |ε| (µε)")
@@ -48,10 +59,10 @@ def mechanostat_zones(mechanostat: Mechanostat = PAPER.mechanostat, ax=None, str
         ax.plot(e * ue, m.area_factor(e), color="k", lw=1.6, label="A(i+1)/A(i) before limits")
         ax.set_yscale("log")
         ax.set_ylabel("area factor A(i+1)/A(i)")
-        ax.legend(loc="upper left", fontsize=8, bbox_to_anchor=(0.0, 0.85))
+        ax.legend(loc="upper left", fontsize=SMALLEST_FONT, bbox_to_anchor=(0.0, 0.85))
     else:
         ax.set_yticks([])
-    ax.set_title("The mechanostat zones (the project's reading of the paper's Figure 4)")
+    ax.set_title("The mechanostat zones (the project's reading of the paper's Figure 4)", fontsize=11)
     fig.tight_layout()
     return fig
 
@@ -172,7 +183,8 @@ def coronal_slice(nodes, bars, radius, shells=None, thickness=None, *, centre=(0
     ax.set_xlim(*limits[0])
     ax.set_ylim(*limits[1])
     ax.set_aspect("equal")
-    ax.set_xlabel("mm")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
     if title:
         ax.set_title(title, fontsize=10)
     return fig
@@ -183,23 +195,24 @@ def convergence_history(history: dict, paper=None, axes=None, params: Adaptation
     """Four panels over the iterations: effective bars, volumes, fraction unchanged, strains."""
     plt = _plt()
     if axes is None:
-        fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+        fig, axes = plt.subplots(2, 2, figsize=(COLUMN_WIDTH, 6.5), sharex=True)
     axes = np.asarray(axes).ravel()
     fig = axes[0].figure
     it = np.asarray(history["iteration"])
     ax = axes[0]
     ax.plot(it, history["effective_bars"], "o-", ms=3)
     ax.set_ylabel("effective bars")
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))
     if paper and "effective_bars" in paper:
         ax.axhline(paper["effective_bars"], color="0.5", ls="--", lw=1, label="paper")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=SMALLEST_FONT)
     ax = axes[1]
     ax.plot(it, history["trabecular_volume_mm3"], "o-", ms=3, label="trabecular ΣA·L")
     if np.any(np.asarray(history["cortical_volume_mm3"]) > 0):
         ax.plot(it, history["cortical_volume_mm3"], "s-", ms=3, label="cortical Σt·area")
     ax.set_ylabel("volume (mm³)")
     ax.set_yscale("log")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=SMALLEST_FONT)
     ax = axes[2]
     ax.plot(it[1:], 1 - np.asarray(history["bars_unchanged"])[1:], "o-", ms=3, label="bars changing section")
     sh = 1 - np.asarray(history["shells_unchanged"])[1:]
@@ -211,7 +224,7 @@ def convergence_history(history: dict, paper=None, axes=None, params: Adaptation
     ax.set_yscale("log")
     ax.set_ylabel("fraction")
     ax.set_xlabel("iteration")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=SMALLEST_FONT)
     ax = axes[3]
     ue = 1e6
     ax.fill_between(it, np.asarray(history["bar_strain_p05"]) * ue, np.asarray(history["bar_strain_p95"]) * ue,
@@ -223,7 +236,7 @@ def convergence_history(history: dict, paper=None, axes=None, params: Adaptation
     ax.set_yscale("log")
     ax.set_ylabel("|strain| (µε)")
     ax.set_xlabel("iteration")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=SMALLEST_FONT)
     fig.tight_layout()
     return fig
 
@@ -245,7 +258,7 @@ def cortical_thickness_map(nodes, shells, thickness, views=("anterior", "posteri
     # (horizontal axis, its sign, depth axis towards the viewer)
     setup = {"anterior": (0, -1.0, 1), "posterior": (0, 1.0, -1), "medial": (1, 1.0, 0), "lateral": (1, -1.0, -2)}
     if fig is None:
-        fig, axes = plt.subplots(1, len(views), figsize=(2.6 * len(views) + 1.2, 8))
+        fig, axes = plt.subplots(1, len(views), figsize=(min(2.2 * len(views) + 1.2, COLUMN_WIDTH), 7))
     else:
         axes = fig.subplots(1, len(views))
     axes = np.atleast_1d(axes)
@@ -280,7 +293,8 @@ def study_scatter(rows, factors, outputs):
     if not ok or not factors or not outputs:
         return None
     plt = _plt()
-    fig, axes = plt.subplots(len(outputs), len(factors), figsize=(2.6 * len(factors) + 0.8, 1.9 * len(outputs) + 0.6),
+    fig, axes = plt.subplots(len(outputs), len(factors), figsize=(min(2.6 * len(factors) + 1.2, COLUMN_WIDTH),
+                                                                   1.9 * len(outputs) + 0.6),
                              squeeze=False, sharex="col")
     for j, f in enumerate(factors):
         x = np.array([float(r[f]) for r in ok])
@@ -295,8 +309,9 @@ def study_scatter(rows, factors, outputs):
             if i == len(outputs) - 1:
                 ax.set_xlabel(f)
             if j == 0:
-                ax.set_ylabel(o.replace("groups.head_vs_joint_force.", "head ").replace(".", " "), fontsize=7)
-            ax.tick_params(labelsize=7)
+                ax.set_ylabel(o.replace("groups.head_vs_joint_force.", "head ").replace(".", " "),
+                              fontsize=SMALLEST_FONT)
+            ax.tick_params(labelsize=SMALLEST_FONT)
     fig.tight_layout()
     return fig
 
@@ -309,7 +324,7 @@ def sensitivity_ranking(src_rows, ax=None):
     outputs = list(dict.fromkeys(r["output"] for r in src_rows))
     factors = list(dict.fromkeys(r["factor"] for r in src_rows))
     if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 0.32 * len(outputs) * len(factors) + 1.2))
+        fig, ax = plt.subplots(figsize=(7, 0.36 * len(outputs) * len(factors) + 1.4))
     else:
         fig = ax.figure
     h = 0.8 / len(factors)
@@ -322,11 +337,11 @@ def sensitivity_ranking(src_rows, ax=None):
                 vals.append(v[0])
         ax.barh(ys, vals, height=h, label=f, color=f"C{j % 10}")
     ax.set_yticks(np.arange(len(outputs)) + 0.4 - h / 2)
-    ax.set_yticklabels([o.replace("groups.head_vs_joint_force.", "head ") for o in outputs], fontsize=7)
+    ax.set_yticklabels([o.replace("groups.head_vs_joint_force.", "head ") for o in outputs], fontsize=SMALLEST_FONT)
     ax.axvline(0, color="k", lw=0.6)
     ax.set_xlabel("standardised regression coefficient")
     ax.invert_yaxis()
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=SMALLEST_FONT, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     return fig
 
