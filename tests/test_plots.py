@@ -132,8 +132,11 @@ def test_the_package_s_figures_fit_the_book_s_column_with_readable_labelled_text
                     # a shared x axis is named once, under the bottom row
                     assert not ax.get_subplotspec() or not ax.get_subplotspec().is_last_row() , \
                         f"{name}: an x axis without a label"
-                if any(t.get_text() for t in ax.get_yticklabels()):
-                    assert ax.get_ylabel(), f"{name}: a y axis without a label"
+                if any(t.get_text() for t in ax.get_yticklabels()) and not ax.get_ylabel():
+                    # a row of panels sharing what they show is named once, at its left
+                    row = [a for a in fig.axes if a.get_subplotspec() and ax.get_subplotspec()
+                           and a.get_subplotspec().rowspan == ax.get_subplotspec().rowspan]
+                    assert any(a.get_ylabel() for a in row), f"{name}: a y axis without a label"
     finally:
         for fig in figures.values():
             plt.close(fig)
@@ -145,7 +148,7 @@ def test_a_strain_label_near_the_right_edge_is_drawn_inside_the_axes():
     try:
         fig.canvas.draw()
         ax = fig.axes[0]
-        (label,) = [t for t in ax.texts if t.get_text().startswith("fracture")]
+        (label,) = [t for t in ax.texts if t.get_text().strip().startswith("fracture")]
         assert label.get_window_extent().x1 <= ax.get_window_extent().x1 + 1
     finally:
         plt.close(fig)

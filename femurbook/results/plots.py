@@ -340,6 +340,7 @@ def sensitivity_ranking(src_rows, ax=None):
     ax.set_yticklabels([o.replace("groups.head_vs_joint_force.", "head ") for o in outputs], fontsize=SMALLEST_FONT)
     ax.axvline(0, color="k", lw=0.6)
     ax.set_xlabel("standardised regression coefficient")
+    ax.set_ylabel("study output")
     ax.invert_yaxis()
     ax.legend(fontsize=SMALLEST_FONT, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
