@@ -133,6 +133,9 @@ def test_the_edition_holds_no_raw_myst_and_folds_every_solution(edition, path):
     hidden = [c for c in nb.cells if c.cell_type == "code" and "hide-cell" in c.metadata.get("tags", [])]
     tagged = [t for t in re.findall(r"^:tags: \[([^\]]*)\]", chapter, re.M)
               if "hide-cell" in [x.strip() for x in t.split(",")]]
+    # a cell whose options are a YAML block (a figure's caption and alt text) lists its tags there
+    tagged += [t for t in re.findall(r"^tags: \[([^\]]*)\]", chapter, re.M)
+               if "hide-cell" in [x.strip() for x in t.split(",")]]
     assert len(hidden) == len(tagged)
     for cell in hidden:
         assert cell.metadata["jupyter"] == {"source_hidden": True, "outputs_hidden": True}
