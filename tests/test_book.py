@@ -117,3 +117,78 @@ def test_glue_hands_python_numbers_to_myst_nb(monkeypatch):
     assert type(got["x"][0]) is float and type(got["n"][0]) is int
     assert format_plain_text(repr(got["x"][0]), ".2f") == "0.12"    # what {glue:text}`x:.2f` shows
     assert format_plain_text(repr(got["s"][0]), "") == "12,345"
+
+
+#: the chapters written to the web book's conventions (figures, citations, code width); the
+#: chapters after them are being rewritten elsewhere and join this list when they are done
+CONVERTED = [p for p in book.chapters(book.BOOK) if p.name[:2] <= "07" or p.name[:2] >= "90"]
+#: the widest code line the book's column shows without a scroll bar (characters)
+CODE_WIDTH = 88
+
+
+def _code_cells(path):
+    import jupytext
+
+    return [c for c in jupytext.read(path).cells if c.cell_type == "code"]
+
+
+def _before_exercises(path):
+    """The chapter up to its exercises (their cells are the graded exercises' own business)."""
+    import jupytext
+
+    text = path.read_text(encoding="utf-8")
+    cut = text.find("\n## Exercises")
+    return jupytext.reads(text if cut < 0 else text[:cut], fmt="md:myst")
+
+
+#: calls that put a picture on the page (outside a function that only defines a drawing)
+DRAWING = {"plt.subplots", "plt.figure", "plt.show", "plt.imshow", "sliders", "display",
+           "plots.mechanostat_zones", "plots.coronal_slice", "plots.convergence_history",
+           "plots.cortical_thickness_map"}
+
+
+def _draws(source):
+    import ast
+
+    def name(f):
+        return f"{name(f.value)}.{f.attr}" if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+
+    def visit(node):
+        if isinstance(node, (ast.FunctionDef, ast.Lambda, ast.ClassDef)):
+            return False
+        if isinstance(node, ast.Call) and name(node.func) in DRAWING:
+            shown = node.args[0] if node.args else None          # display(Markdown(...)) is text
+            if not (name(node.func) == "display" and isinstance(shown, ast.Call)
+                    and name(shown.func) in ("Markdown", "HTML")):
+                return True
+        return any(visit(child) for child in ast.iter_child_nodes(node))
+
+    code = "\n".join(l for l in source.split("\n") if not l.lstrip().startswith(("%", "!")))
+    return visit(ast.parse(code))
+
+
+@pytest.mark.parametrize("path", CONVERTED, ids=[p.name for p in CONVERTED])
+def test_every_figure_cell_has_a_numbered_caption_and_alt_text(path):
+    """A cell that draws (a matplotlib figure, a picture, a slider figure) carries mystnb figure
+    metadata: a caption, a name fig-NN-..., unique in the book, and the image's alt text."""
+    names = []
+    for cell in _code_cells(path):
+        if not _draws(cell.source):
+            continue
+        meta = cell.metadata.get("mystnb", {})
+        figure, image = meta.get("figure") or {}, meta.get("image") or {}
+        first = cell.source.split("\n")[0][:60]
+        assert len(figure.get("caption", "")) >= 20, f"{path.name}: the cell '{first}' draws without a caption"
+        assert re.fullmatch(rf"fig-{path.name[:2]}-[a-z0-9-]+", figure.get("name", "")), \
+            f"{path.name}: the figure of '{first}' needs a name fig-{path.name[:2]}-what"
+        assert len(image.get("alt", "")) >= 20, f"{path.name}: the figure of '{first}' has no alt text"
+        names.append(figure["name"])
+    assert len(names) == len(set(names)), f"{path.name}: a figure name is used twice"
+
+
+@pytest.mark.parametrize("path", CONVERTED, ids=[p.name for p in CONVERTED])
+def test_code_lines_fit_the_column(path):
+    """No code line before the exercises is wider than the column shows (88 characters)."""
+    wide = [line for cell in _before_exercises(path).cells if cell.cell_type == "code"
+            for line in cell.source.split("\n") if len(line) > CODE_WIDTH]
+    assert not wide, f"{path.name}: {len(wide)} code lines wider than {CODE_WIDTH} characters, e.g. {wide[0]!r}"
