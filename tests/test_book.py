@@ -163,7 +163,7 @@ def _draws(source):
                 return True
         return any(visit(child) for child in ast.iter_child_nodes(node))
 
-    code = "\n".join(l for l in source.split("\n") if not l.lstrip().startswith(("%", "!")))
+    code = "\n".join(l for l in source.split("\n") if not re.match(r"\s*(?:%%?[a-z]|!)", l))  # magics
     return visit(ast.parse(code))
 
 
