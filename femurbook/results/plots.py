@@ -48,7 +48,8 @@ def mechanostat_zones(mechanostat: Mechanostat = PAPER.mechanostat, ax=None, str
         if lo < value < hi:
             ax.axvline(value * ue, color="k", ls=style, lw=1)
             right = np.log(value / lo) / np.log(hi / lo) > 0.8   # near the right edge: the label goes left
-            ax.text(value * ue, 0.97, f"{label} \n{value * ue:,.0f} µε " if right else f" {label}\n {value * ue:,.0f} µε",
+            ax.text(value * ue, 0.6 if right else 0.97,       # a right-hand label below the rule's line
+                    f"{label} \n{value * ue:,.0f} µε " if right else f" {label}\n {value * ue:,.0f} µε",
                     va="top", ha="right" if right else "left", multialignment="right" if right else "left",
                     fontsize=SMALLEST_FONT, transform=ax.get_xaxis_transform())
     ax.set_xscale("log")
