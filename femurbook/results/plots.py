@@ -225,7 +225,7 @@ def convergence_history(history: dict, paper=None, axes=None, params: Adaptation
     ax.set_yscale("log")
     ax.set_ylabel("fraction")
     ax.set_xlabel("iteration")
-    ax.legend(fontsize=SMALLEST_FONT)
+    ax.legend(fontsize=SMALLEST_FONT, loc="lower left")   # the fractions fall from the top left
     ax = axes[3]
     ue = 1e6
     ax.fill_between(it, np.asarray(history["bar_strain_p05"]) * ue, np.asarray(history["bar_strain_p95"]) * ue,
