@@ -342,11 +342,12 @@ def test_citations_are_one_link_each_and_the_reference_list_has_no_numbers(site)
         if not (HTML / page).exists():
             continue
         driver.get(base + page)
-        links = driver.execute_script(
-            "return Array.from(document.querySelectorAll('.bibtex-citation a')).map(a => a.textContent);")
-        partial = [t for t in links if not re.search(r"[^\W\d_].*\b\d{4}[a-z]?\b", t)
-                   and not re.fullmatch(r"\d{4}[a-z]?", t.strip())]   # {cite:year} links its year alone
-        assert not partial, f"{page}: citations whose link lacks the author or the year: {partial[:5]}"
+        cites = driver.execute_script("""return Array.from(document.querySelectorAll('.bibtex-citation'))
+            .map(c => [c.textContent, Array.from(c.querySelectorAll('a')).map(a => a.textContent).join('')]);""")
+        def bare(text):   # brackets, separators and spaces aside, the link text is the citation
+            return re.sub(r"[()\[\];,\s]", "", text)
+        partial = [whole for whole, linked in cites if bare(whole) != bare(linked)]
+        assert not partial, f"{page}: citations linked only in part: {partial[:5]}"
     driver.get(base + "references.html")
     shown = driver.execute_script("""
         const entries = Array.from(document.querySelectorAll('div.citation, dl.citation > dt'));
