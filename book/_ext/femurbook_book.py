@@ -5,7 +5,8 @@
   (``mathjax_path`` points there), so no page fetches it from the web.
 * No script reaches for the web: thebe's loader (a live kernel from a CDN) is dropped, and a
   script registered twice is written once.
-* Citations read as in the chapters' prose: Frost (2003), (Bergmann et al., 2001).
+* Citations read as in the chapters' prose: Frost (2003), (Bergmann et al., 2001), each one link;
+  the reference list is in author-year order without numbers (``static/femurbook.css``).
 * Widgets become their static figure: an ipywidgets output cannot move without a kernel, so it
   is replaced by the figure its default values drew when the chapter was executed (found in
   the notebook's saved widget state) and a note to open the chapter in JupyterLab.
@@ -96,26 +97,59 @@ def _widget_state(env, docname) -> dict:
     return json.loads(entry[1]["body"])
 
 
+def _figure_alts(app, docname) -> dict[str, str]:
+    """The alt text of each named figure of a chapter, from its cells' ``mystnb.image.alt``."""
+    import jupytext
+
+    path = Path(app.env.doc2path(docname))
+    if path.suffix != ".md":
+        return {}
+    alts = {}
+    for cell in jupytext.read(path).cells:
+        meta = cell.get("metadata", {}).get("mystnb", {})
+        name, alt = (meta.get("figure") or {}).get("name"), (meta.get("image") or {}).get("alt")
+        if name and alt:
+            alts[nodes.fully_normalize_name(str(name))] = str(alt)
+    return alts
+
+
 def static_widgets(app, doctree) -> None:
-    """Replace each widget view in the page by its saved figure and a note."""
+    """Replace each widget view in the page by its saved figure and a note.
+
+    Inside a numbered figure (the cell's ``mystnb.figure``) the pictures stay in the figure, with
+    the alt text of the cell's ``mystnb.image``, and the note follows the figure."""
     docname = app.env.docname
     raws = [n for n in doctree.findall(nodes.raw) if WIDGET_VIEW in n.astext()]
     if not raws:
         return
     state = _widget_state(app.env, docname)
+    alts = None
     for raw in raws:
         m = _VIEW.search(raw.astext())
         model_id = json.loads(m.group(1)).get("model_id") if m else None
+        figure = next((a for a in _ancestors(raw) if isinstance(a, nodes.figure)), None)
+        alt = "the interactive figure at its starting values"
+        if figure is not None and figure["names"]:
+            alts = _figure_alts(app, docname) if alts is None else alts
+            alt = alts.get(figure["names"][0], alt)
         note = nodes.note("", nodes.paragraph(text=NOTE))
-        new = [note]
+        new = [] if figure is not None else [note]
         for kind, data in widget_outputs(state, model_id) if model_id else []:
             if kind == "text":
                 new.append(nodes.literal_block(data, data.rstrip("\n"), classes=["output", "stream"]))
                 continue
             base64.b64decode(data, validate=True)  # a corrupt figure fails the build here, not in a browser
-            new.append(nodes.raw("", f'<img class="femurbook-widget-figure" alt="the interactive figure at its '
-                                     f'starting values" src="data:image/png;base64,{data}">', format="html"))
+            new.append(nodes.raw("", f'<img class="femurbook-widget-figure" alt="{html.escape(alt)}" '
+                                     f'src="data:image/png;base64,{data}">', format="html"))
         raw.replace_self(new)
+        if figure is not None:
+            figure.parent.insert(figure.parent.index(figure) + 1, note)
+
+
+def _ancestors(node):
+    while node.parent is not None:
+        node = node.parent
+        yield node
 
 
 def page_scripts(app, pagename, templatename, context, doctree) -> None:
@@ -131,15 +165,27 @@ def page_scripts(app, pagename, templatename, context, doctree) -> None:
 
 
 def _register_citation_style() -> None:
-    """``bibtex_reference_style = "femurbook"``: author-year in round brackets, Frost (2003), (Frost, 2003)."""
+    """``bibtex_reference_style = "femurbook"``: author-year in round brackets, Frost (2003), (Frost, 2003),
+    the whole citation one link (the textual style of sphinxcontrib-bibtex links the year alone)."""
     from dataclasses import dataclass, field
 
     from sphinxcontrib.bibtex.plugin import register_plugin
-    from sphinxcontrib.bibtex.style.referencing import BracketStyle
+    from sphinxcontrib.bibtex.style.referencing import BracketStyle, GroupReferenceStyle
     from sphinxcontrib.bibtex.style.referencing.author_year import AuthorYearReferenceStyle
+    from sphinxcontrib.bibtex.style.referencing.basic_author_year import BasicAuthorYearTextualReferenceStyle
+    from sphinxcontrib.bibtex.style.template import join, join2, post_text, pre_text, reference, year
 
     def round_brackets():
         return BracketStyle(left="(", right=")")
+
+    @dataclass
+    class LinkedTextual(BasicAuthorYearTextualReferenceStyle):
+        def inner(self, role_name):
+            return reference[join(sep=self.text_reference_sep)[
+                self.person.author_or_editor_or_title(full="s" in role_name),
+                join[self.bracket.left,
+                     join2(sep1=self.pre_text_sep, sep2=self.post_text_sep)[pre_text, year, post_text],
+                     self.bracket.right]]]
 
     @dataclass
     class RoundAuthorYear(AuthorYearReferenceStyle):
@@ -149,11 +195,30 @@ def _register_citation_style() -> None:
         bracket_label: BracketStyle = field(default_factory=round_brackets)
         bracket_year: BracketStyle = field(default_factory=round_brackets)
 
+        def __post_init__(self):
+            super().__post_init__()        # the author-year styles, each for its roles
+            textual = next(st for st in self.styles if isinstance(st, BasicAuthorYearTextualReferenceStyle))
+            linked = LinkedTextual(bracket=textual.bracket, person=textual.person,
+                                   text_reference_sep=textual.text_reference_sep,
+                                   pre_text_sep=textual.pre_text_sep, post_text_sep=textual.post_text_sep)
+            self.styles[self.styles.index(textual)] = linked
+            GroupReferenceStyle.__post_init__(self)   # the textual roles now name the linked style
+
     register_plugin("sphinxcontrib.bibtex.style.referencing", "femurbook", RoundAuthorYear, force=True)
+
+
+#: the book's own style sheet (the reference list without numbers)
+STATIC = Path(__file__).parent / "static"
+
+
+def add_static(app, config) -> None:
+    config.html_static_path.append(str(STATIC))
 
 
 def setup(app):
     _register_citation_style()
+    app.connect("config-inited", add_static)
+    app.add_css_file("femurbook.css")
     app.connect("doctree-read", static_widgets)
     app.connect("html-page-context", page_scripts)
     app.connect("build-finished", copy_mathjax)
