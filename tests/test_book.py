@@ -121,7 +121,7 @@ def test_glue_hands_python_numbers_to_myst_nb(monkeypatch):
 
 #: the chapters written to the web book's conventions (figures, citations, code width); the
 #: chapters after them are being rewritten elsewhere and join this list when they are done
-CONVERTED = [p for p in book.chapters(book.BOOK) if p.name[:2] <= "07" or p.name[:2] >= "90"]
+CONVERTED = book.chapters(book.BOOK)   # every chapter and appendix
 #: the widest code line the book's column shows without a scroll bar (characters)
 CODE_WIDTH = 88
 
