@@ -30,6 +30,8 @@ import test_mutants_method as MM
 import test_mutants_results as MR
 import test_metrics as TM
 import test_null_models as TN
+import test_mutants_anatomy as MA
+import test_mutants_loads as ML
 
 
 def tmp():
@@ -56,6 +58,7 @@ def calls(module):
 
 
 G = {
+    "loads": calls(ML),
     "history_row": [KA.test_history_row_by_hand, KA.test_first_history_row_has_no_change_columns,
                     KA.test_history_row_follows_its_own_parameters, KA.test_history_row_without_bars_or_without_shells,
                     KA.test_history_row_of_beams_reads_the_beam_stimulus],
@@ -81,7 +84,7 @@ G = {
                                                       [(0.0,), (-1.0,), (float("inf"),), (float("nan"),)]),
     "checkpoint": [lambda: MM.test_read_checkpoint_refuses_another_fingerprint(tmp())],
     "measures": calls(MR) + calls(TM),
-    "anatomy": calls(MR) + calls(TN) + [KA.test_femur_summary_by_hand,
+    "anatomy": calls(MA) + calls(MR) + calls(TN) + [KA.test_femur_summary_by_hand,
                                         KA.test_femur_summary_moves_with_the_femur_and_fills_in_default_landmarks,
                                         KA.test_femur_summary_in_another_frame_and_with_default_landmarks],
     "summary": [KA.test_femur_summary_by_hand, KA.test_femur_summary_moves_with_the_femur_and_fills_in_default_landmarks,
@@ -105,6 +108,7 @@ RULES = [
     (r"^summary\.", "summary"),
     (r"^measures\.", "measures"),
     (r"^anatomy\.", "anatomy"),
+    (r"^loads\.|^loadcases\.", "loads"),
 ]
 
 
