@@ -169,6 +169,10 @@ def test_wards_probes_by_hand():
     p5, near5 = wards_probes(nodes, bars, shells, LM_W, active, probe=5.0)
     assert as_set(p5) == expected | {(x, 2.0, -5.0) for x in np.arange(-12.5, 2.6, 2.5)}
     assert near5[:4].tolist() == [True, False, True, True] and near5[5]
+    # a smaller probe (3.5 mm): cortex distance > 4.5 (x = -15, 5 mm from the cortex, now in),
+    # node distance < 2.625 (z = -5, 3 mm from a node, still out)
+    p35, _ = wards_probes(nodes, bars, shells, LM_W, active, probe=3.5)
+    assert as_set(p35) == expected | {(-15.0, 2.0, z) for z in np.arange(-2.5, 10.1, 2.5)}
 
 
 def test_wards_probes_without_bone_in_the_plane():
@@ -207,7 +211,7 @@ def null_bone():
         "hx": ([6, -1, 8.5], [6, 1, 8.5], -1e-3, False),  # head, along y, removed
         "h3": ([5, -2, 8], [7, -2, 8], -1e-3, True),      # midpoint 5 mm from the head centre: not in the head
         "n5": ([5, 6, 8], [7, 6, 8], 1e-3, True),         # in the neck slab but inside the head: head only
-        "n1": ([6, 8.5, 7], [6, 8.5, 9], -1e-3, True),    # neck, along z: 0° to the shaft, 90° to the neck
+        "n1": ([7, 8.5, 7], [7, 8.5, 9], -1e-3, True),    # neck (1 mm off its line), along z: 0° to the shaft
         "n2": ([6, 7.5, 8], [6, 9.5, 8], 1e-3, True),     # neck, along y: 90° to the shaft, 0° to the neck
         "n3": ([5, 9.5, 8], [7, 9.5, 8], -1e-3, True),    # midpoint y = 9.5: on the slab's edge, out
         "n4": ([9, 8.5, 8], [11, 8.5, 8], 1e-3, True),    # midpoint 4 mm from the neck line: out
@@ -305,3 +309,156 @@ def test_null_models_without_the_neck():
     only_nc = dict(lm, neck_centre=[6.0, 7.0, 8.0])
     out = anatomy_null_models(nodes, bars, shells, only_nc, result, load_direction=[0, 0, -1.0], shuffles=2)
     assert out["principal_tensile"] is None and out["wards_triangle"] is None
+
+
+# ------------------------------------------------------------------ the defaults and the edge cases
+def marker_bone(points, lo, hi):
+    """A box cortex (1 mm lattice) and one node 3.5 mm off each of ``points`` along y: those points
+    are 3.5 mm from a node (in the bone), their 2 mm grid neighbours √(3.5² + 2²) = 4.03 mm (out)."""
+    cortex, shells = box_cortex(lo, hi, 1.0)
+    return np.vstack([cortex, np.asarray(points, float) + [0, 3.5, 0]]), shells
+
+
+def test_neck_probes_default_head_radius_is_23_mm():
+    """No head radius: 23 mm. Grid g = -92..24 (step 2) about the head at the origin; the probe
+    (-20, 0, -12) is √(400 + 144) = 23.32 mm from the head centre: outside a 23 mm head (kept),
+    inside a 24 mm one. Neck centre at the origin along -x: -(x) = 20 > -23."""
+    nodes, shells = marker_bone([[-20.0, 0, -12]], [-30, -8, -22], [-10, 8, -2])
+    lm = dict(neck_centre=[0.0, 0, 0], neck_direction=[-1.0, 0, 0])
+    assert as_set(neck_probes(nodes, shells, lm)) == {(-20.0, 0.0, -12.0)}
+    assert neck_probes(nodes, shells, dict(lm, head_radius=24.0)).shape == (0, 3)
+
+
+def test_neck_probes_with_the_shaft_point_on_the_shaft_axis():
+    """Bone C of test_neck_probes_default_landmarks. A shaft point on the axis through the head
+    leaves no across direction: +x is taken, the grid of the default landmarks. A shaft point
+    0.5 mm medial of the axis makes it -x: probe (U, Z) at (-U, 0, Z); the box (x < 12) keeps
+    x <= 4 (U >= -4) and the head disc leaves 8 points."""
+    nodes, shells = bone([-24, -7, -24], [12, 7, 12], 1.0, plane_nodes(range(-22, 11, 2), 0.0, range(-22, 11, 2)))
+    lm = dict(head_radius=4.0, neck_centre=[0.0, 0.0, 0.0], neck_direction=[0.0, 0.0, 1.0])
+    expected = {(float(u), 0.0, float(z)) for u in range(-16, 5, 2) for z in (-2, 0, 2, 4) if u * u + z * z > 16}
+    assert as_set(neck_probes(nodes, shells, dict(lm, shaft_point=[0.0, 0.0, -50.0]))) == expected
+    mirrored = {(float(-u), 0.0, float(z)) for u in range(-4, 5, 2) for z in (-2, 0, 2, 4) if u * u + z * z > 16}
+    assert len(mirrored) == 8
+    assert as_set(neck_probes(nodes, shells, dict(lm, shaft_point=[0.5, 0.0, -50.0]))) == mirrored
+
+
+def test_wards_probes_with_the_shaft_medial_of_the_head():
+    """Shaft point x = 5 > 0: x from min(5, 0) - 5 = -5 to (not including) 5 + 5 = 10: -5..7.5;
+    7.5 is 5 mm from the cortex (x = 12.5), out. Head disc: 9 of the 5 × 6 points. Bars given
+    as 0/1 active flags: the mask is still boolean. Bars below the probe box in y (-5..-3 against
+    -2) and in z (-10..-8 against -6.5): out."""
+    ends = np.array([[0, 6, 0], [1, 6, 0], [0, -5, 0], [0, -3, 0], [0, 6, -10], [0, 6, -8]], float)
+    nodes, shells = wards_bone(ends)
+    bars = len(nodes) - len(ends) + np.arange(len(ends)).reshape(-1, 2)
+    lm = dict(LM_W, shaft_point=[5.0, 2.0, -30.0])
+    disc = {(0, 5), (0, 7.5), (0, 10), (2.5, 7.5), (2.5, 10), (-2.5, 7.5), (-2.5, 10), (-5, 10), (5, 10)}
+    expected = {(x, 2.0, z) for x in np.arange(-5, 5.1, 2.5) for z in np.arange(-2.5, 10.1, 2.5) if (x, z) not in disc}
+    points, near = wards_probes(nodes, bars, shells, lm, [1, 1, 1])
+    assert len(expected) == 21 and as_set(points) == expected
+    assert near.dtype == bool and near.tolist() == [True, False, False]
+
+
+def test_density_null_default_seed_and_determinism():
+    """Two probes of radius 2 mm, bars of 1 and 3 mm² along y through them (4 mm of each inside)
+    and a third of 7 mm² through neither: observed min/mean = 1/2. A shuffle deals the three
+    volumes over the three bars; the shuffles are the same for the same seed (0 by default) and
+    differ for another."""
+    from femurbook.results.anatomy import density_minimum_null
+
+    nodes = np.array([[0.0, -5, 0], [0.0, 5, 0], [10.0, -5, 0], [10.0, 5, 0], [20.0, -5, 0], [20.0, 5, 0]])
+    bars = [[0, 1], [2, 3], [4, 5]]
+    cands = [[0.0, 0, 0], [10.0, 0, 0]]
+    a = density_minimum_null(nodes, bars, [1.0, 3.0, 7.0], cands, 2.0)
+    b = density_minimum_null(nodes, bars, [1.0, 3.0, 7.0], cands, 2.0, seed=0)
+    np.testing.assert_array_equal(a["null"], b["null"])
+    # the possible ratios: the probes get two of the three volumes 1, 3, 7 (4 mm of bar each):
+    # min/mean of (1, 3), (3, 1): 0.5; (1, 7), (7, 1): 0.25; (3, 7), (7, 3): 0.6
+    assert set(np.round(a["null"], 12)) <= {0.5, 0.25, 0.6} and len(set(np.round(a["null"], 12))) > 1
+    assert a["observed"] == pytest.approx(0.5)
+    c = density_minimum_null(nodes, bars, [1.0, 3.0, 7.0], cands, 2.0, seed=5)
+    assert not np.array_equal(a["null"], c["null"])
+    # no bars at all: no bone anywhere, the ratio is undefined
+    none = density_minimum_null(nodes, np.zeros((0, 2), int), [], cands, 2.0)
+    assert np.isnan(none["observed"]) and none["minimum"] == 0.0
+
+
+def null_bone_with(extra, active=False):
+    """:func:`null_bone` plus the bars ``extra`` (pairs of ends, radius 0.5 mm, compressive)."""
+    nodes, bars, shells, result = null_bone()
+    ends = np.asarray(extra, float).reshape(-1, 3)
+    new = len(nodes) + np.arange(len(ends)).reshape(-1, 2)
+    k = len(new)
+    result = SimpleNamespace(effective=np.r_[result.effective, np.full(k, active)],
+                             bar_radius=np.r_[result.bar_radius, np.full(k, 0.5)],
+                             bar_strain=np.r_[result.bar_strain, np.full(k, -1e-3)])
+    return np.vstack([nodes, ends]), np.vstack([bars, new]), shells, result
+
+
+@pytest.mark.parametrize("extra, in_box", [
+    ([[1, 7.5, 24], [3, 7.5, 24]], True),       # its high x end on the box's low x face (3): in
+    ([[14, 7.5, 29], [14, 7.5, 31]], True),     # its low z end on the box's high z face (29): in
+    ([[14, 12, 24], [16, 12, 24]], False),      # 4 mm above the box's high y face (8): out
+    ([[14, 7.5, 29.5], [14, 7.5, 31]], False),  # 0.5 mm beyond the high z face: out
+])
+def test_wards_null_shuffles_the_removed_bars_of_the_probe_box(extra, in_box):
+    """The probe box of bone N: probes x 8..20, y 3, z 22..24, widened by 5 mm: x 3..25, y -2..8,
+    z 17..29. A removed bar in it is shuffled as an empty bar: when it changes places with a
+    probe's bar, that probe loses 10 mm of bar: ratios 0 (P1 empty), 1/(5/3) = 0.6 (P2 or P3 one
+    short). A removed bar outside the box takes no part: every shuffle is the structure."""
+    nodes, bars, shells, result = null_bone_with(extra)
+    out = anatomy_null_models(nodes, bars, shells, LM_N, result, load_direction=[0, 0, -1.0])
+    null = set(np.round(out["wards_triangle"]["null"], 12))
+    assert out["wards_triangle"]["observed"] == pytest.approx(0.5)
+    if in_box:
+        assert null <= {0.0, 0.5, 0.6} and null - {0.5}
+        assert out["wards_triangle"]["threshold"] == pytest.approx(0.9 * min(out["wards_triangle"]["null"]))
+        again = anatomy_null_models(nodes, bars, shells, LM_N, result, load_direction=[0, 0, -1.0])
+        assert again["wards_triangle"]["null"] == out["wards_triangle"]["null"]      # seeded: the same shuffles
+        other = anatomy_null_models(nodes, bars, shells, LM_N, result, load_direction=[0, 0, -1.0], seed=3)
+        assert other["wards_triangle"]["null"] != out["wards_triangle"]["null"]      # another seed, others
+    else:
+        assert null == {0.5}
+
+
+def test_null_model_boundaries_and_seeds():
+    """Margins 0 and a factor 1: Ward's threshold 0.5 = the observed ratio, and a check passes only
+    when strictly beyond its threshold; the compressive head bar (0°) against a threshold of the
+    lowest shuffled angle, 0°: not passed. Another seed deals other shuffles."""
+    nodes, bars, shells, result = null_bone()
+    m = {"angle_deg": 0.0, "wards_ratio_factor": 1.0}
+    out = anatomy_null_models(nodes, bars, shells, LM_N, result, load_direction=[0, 0, 1.0], margins=m)
+    w = out["wards_triangle"]
+    assert w["threshold"] == w["observed"] and w["passes"] is False
+    c = out["principal_compressive"]
+    assert c["threshold"] == 0.0 and c["observed"] == pytest.approx(0.0, abs=1e-12) and c["passes"] is False
+    other = anatomy_null_models(nodes, bars, shells, LM_N, result, load_direction=[0, 0, 1.0], seed=5)
+    assert other["principal_tensile"]["null"] != out["principal_tensile"]["null"]
+    assert other["principal_compressive"]["null"] != out["principal_compressive"]["null"]
+
+
+def test_null_models_default_landmarks():
+    """No head centre, head radius or shaft axis: the origin, 23 mm and z. A tetrahedron far away is
+    the cortex (no neck probes, no Ward's check). Joint force along z. Head: a compressive bar
+    along z at 10 mm from the centre (0°) and one along x at 23.5 mm (outside: it would add 90°).
+    Neck (centre (0, 0, 40) along x; |x| < 11.5, within 18.4 mm of the axis, outside the head):
+    a compressive bar along z 1 mm off the neck line (0° to the shaft axis) and a tensile one along
+    x (0° to the neck axis). A shaft axis along x makes the neck's compressive bar 90° to it."""
+    tet = np.array([[500.0, 0, 0], [510.0, 0, 0], [500.0, 10, 0], [500.0, 0, 10]])
+    shells = np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]])
+    ends = np.array([[0, 0, 9], [0, 0, 11], [-1, 23.5, 0], [1, 23.5, 0],
+                     [0, 1, 39], [0, 1, 41], [-1, 0, 45], [1, 0, 45]], float)
+    nodes = np.vstack([tet, ends])
+    bars = 4 + np.arange(8).reshape(-1, 2)
+    result = SimpleNamespace(effective=np.ones(4, bool), bar_radius=np.full(4, 0.5),
+                             bar_strain=np.array([-1e-3, -1e-3, -1e-3, 1e-3]))
+    lm = dict(neck_centre=[0.0, 0, 40], neck_direction=[1.0, 0, 0])
+    out = anatomy_null_models(nodes, bars, shells, lm, result, load_direction=[0, 0, 1.0], shuffles=4)
+    assert out["wards_triangle"] is None
+    assert out["principal_compressive"]["observed"] == pytest.approx(0.0, abs=1e-9)
+    assert out["principal_compressive"]["bars"] == 1
+    assert out["neck_compression_along_shaft"]["observed"] == pytest.approx(0.0, abs=1e-9)
+    assert out["principal_tensile"]["observed"] == pytest.approx(0.0, abs=1e-9)
+    out_x = anatomy_null_models(nodes, bars, shells, dict(lm, shaft_direction=[1.0, 0, 0]), result,
+                                load_direction=[0, 0, 1.0], shuffles=4)
+    assert out_x["neck_compression_along_shaft"]["observed"] == pytest.approx(90.0)
