@@ -156,6 +156,8 @@ def test_activities_by_hand():
     assert {k: v.tolist() for k, v in st.forces.items()} == {
         "hip_contact": [-520.0, 0.0, -2445.0], "abductors": [428.0, 0.0, 1175.0], "iliotibial_band": [0.0, 0.0, -625.0]}
     assert lc.activity("stance", 700.0, cycles=3.0).cycles == 3.0
+    assert lc.activity("walking", 1000.0).to_dict()["percent_bw"] == {
+        k: [float(v) for v in pct] for k, pct in HELLER_2005["walking"].items()}
     # %BW times the body weight / 100: 1,000 N makes every number ten times its %BW
     w = lc.activity("walking", 1000.0, 2.0)
     assert w.source == SOURCES["walking"] and w.cycles == 2.0 and sorted(w.forces) == sorted(HELLER_2005["walking"])
@@ -200,6 +202,10 @@ def test_default_body_weight_by_hand():
            "962 N)"),
     (99.99, "body weight 99.99 N is not a person's weight (in kg? 99.99 kg is 981 N): give it in N, between 100 and "
             "5000 N (the paper's patient: 962 N)"),
+    (0.5, "body weight 0.5 N is not a person's weight: give it in N, between 100 and 5000 N (the paper's patient: "
+          "962 N)"),
+    (100 / 9.81, "body weight 10.1937 N is not a person's weight (in kg? 10.1937 kg is 100 N): give it in N, between "
+                 "100 and 5000 N (the paper's patient: 962 N)"),
     (5000.5, "body weight 5000.5 N is not a person's weight: give it in N, between 100 and 5000 N (the paper's "
              "patient: 962 N)"),
 ])
@@ -273,10 +279,10 @@ def test_pick_ties_go_to_the_lower_id():
 
 
 def test_shell_node_areas_by_hand():
-    """Two triangles of 3 mm² on the rectangle (0..2) × (0..3): a third of each at its nodes."""
-    nodes = np.array([[0, 0, 0], [2, 0, 0], [0, 3, 0], [2, 3, 0], [9, 9, 9.0]])
+    """Two triangles of 6 mm² on the rectangle (0..2) × (0..6): a third of each at its nodes."""
+    nodes = np.array([[0, 0, 0], [2, 0, 0], [0, 6, 0], [2, 6, 0], [9, 9, 9.0]])
     shells = np.array([[0, 1, 2], [1, 3, 2]])
-    assert lc._shell_node_areas(nodes, shells, 5).tolist() == pytest.approx([1.0, 2.0, 2.0, 1.0, 0.0])
+    assert lc._shell_node_areas(nodes, shells, 5).tolist() == pytest.approx([2.0, 4.0, 4.0, 2.0, 0.0])
     assert lc._shell_node_areas(nodes, shells, 6).shape == (6,)
 
 
@@ -394,6 +400,8 @@ def test_site_nodes_by_hand():
     assert lc.site_nodes(m, "abductors").tolist() == [4]
     for site in ("iliotibial_band", "tensor_fasciae_latae_proximal", "tensor_fasciae_latae_distal"):
         assert lc.site_nodes(m, site).tolist() == [5]
+    bare = SimpleNamespace(nodes=m.nodes, shells=m.shells, landmarks=m.landmarks)   # no load groups: the vasti need none
+    assert lc.site_nodes(bare, "vastus_medialis").tolist() == [3]
     m.landmarks["shaft_point"] = [-10.0, 0.0, -100.0]   # x - y about x = -10: node 3 still the largest
     assert lc.site_nodes(m, "vastus_medialis").tolist() == [3]
     m.landmarks["greater_trochanter_lateral"] = [0.0, 0.0, 0.0]   # band -50..-40: empty
@@ -487,6 +495,9 @@ def test_structure_and_case_loads():
     m.E, m.nu = 9000.0, 0.25
     e = lc.structure(m, membrane="opt")
     assert e.bar_E.tolist() == [9000.0] * 5 and e.shell_E.tolist() == [9000.0] * 3 and e.shell_nu.tolist() == [0.25] * 3
+    eb = lc.structure(m, trabeculae="beams")
+    assert eb.beam_E.tolist() == [9000.0] * 5 and eb.beam_nu.tolist() == [0.25] * 5
+    assert lc.structure(m, membrane="cst").membrane != lc.structure(m).membrane
     m.E, m.nu = 18000.0, 0.3
     m.load_groups = {"abductors": [6], "iliotibial_band": [6]}
     m.shells = np.vstack([m.shells, [4, 5, 6]])   # 7 surface nodes: the point contact takes 7 × 10 N
@@ -495,5 +506,8 @@ def test_structure_and_case_loads():
     out = lc.case_loads(m, [case, case])
     assert out.shape == (2, 7, 6) and np.all(out[:, :, 3:] == 0)
     np.testing.assert_allclose(out[0].sum(axis=0)[:3], [7.0, 0, -70.0])
+    ids, f = lc.place(m, case)
+    np.testing.assert_array_equal(out[1, ids, :3], f)
+    assert np.all(np.delete(out[1, :, :3], ids, axis=0) == 0)
     free = lc.case_loads(m, [case], supports="free")
     np.testing.assert_allclose(free[0].sum(axis=0)[:3], 0.0, atol=1e-9)   # the knee load balances it
