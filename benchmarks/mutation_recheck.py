@@ -32,6 +32,7 @@ import test_metrics as TM
 import test_null_models as TN
 import test_mutants_anatomy as MA
 import test_mutants_loads as ML
+import test_mutants_fe as MF
 
 
 def tmp():
@@ -59,6 +60,7 @@ def calls(module):
 
 G = {
     "loads": calls(ML),
+    "fe": calls(MF) + calls(TM) + calls(MR),
     "history_row": [KA.test_history_row_by_hand, KA.test_first_history_row_has_no_change_columns,
                     KA.test_history_row_follows_its_own_parameters, KA.test_history_row_without_bars_or_without_shells,
                     KA.test_history_row_of_beams_reads_the_beam_stimulus],
@@ -109,6 +111,7 @@ RULES = [
     (r"^measures\.", "measures"),
     (r"^anatomy\.", "anatomy"),
     (r"^loads\.|^loadcases\.", "loads"),
+    (r"^bars\.|^geometry\.", "fe"),
 ]
 
 
