@@ -111,7 +111,7 @@ RULES = [
     (r"^measures\.", "measures"),
     (r"^anatomy\.", "anatomy"),
     (r"^loads\.|^loadcases\.", "loads"),
-    (r"^bars\.|^geometry\.", "fe"),
+    (r"^bars\.|^geometry\.|^checks\.", "fe"),
 ]
 
 

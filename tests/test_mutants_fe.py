@@ -236,3 +236,17 @@ def test_vector_load_by_hand():
             checks.vector_load, [0, 1], [[0, 0, 1], [0, -2e8, 0]], "force", 3, 3, 1e8)
     refused("unknown node id 3 in force(): the structure has nodes 0 to 2", checks.vector_load, [3], [1, 2, 3], "force",
             3, 3, 1e8)
+
+
+def test_checks_count_and_scale_by_hand():
+    """The first five non-whole ids are shown; three equal bars name the first two; the zero-length
+    limit scales with the largest span along an axis (1 mm here: nodes at x = 1000..1001), not with
+    the coordinates' size; a small shell is judged against its own longest edge, not the mesh's."""
+    refused("node ids must be whole numbers, got [0.5, 1.5, 2.5, 3.5, 4.5]", checks.node_ids,
+            [0.5, 1.5, 2.5, 3.5, 4.5, 5.5, 6.5], 9)
+    refused("duplicate bar: bars 0 and 1 both join nodes 0 and 1", checks.no_duplicates,
+            np.array([[0, 1], [1, 0], [0, 1]]), "bar")
+    nodes = np.array([[1000.0, 0, 0], [1001.0, 0, 0], [1000.5, 0, 0], [1000.5 + 1e-10, 0, 0]])
+    checks.two_node_lengths(nodes, np.array([[2, 3]]), "bar")                  # 1e-10 mm > 1e-12 × 1 mm
+    big_and_small = np.array([[0.0, 0, 0], [100.0, 0, 0], [0.0, 100, 0], [0.0, 0, 0], [1.0, 0, 0], [0.5, 1e-9, 0]])
+    checks.triangles(big_and_small, np.array([[0, 1, 2], [3, 4, 5]]))            # 2·area 1e-9 > 1e-10 × 1²
