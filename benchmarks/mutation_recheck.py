@@ -33,6 +33,8 @@ import test_null_models as TN
 import test_mutants_anatomy as MA
 import test_mutants_loads as ML
 import test_mutants_fe as MF
+import test_mutants_states as MSt
+import inspect
 
 
 def tmp():
@@ -60,6 +62,8 @@ def calls(module):
 
 G = {
     "loads": calls(ML),
+    "states": [lambda f=f: f(tmp()) if "tmp_path" in inspect.signature(f).parameters else f()
+               for f in (getattr(MSt, n) for n in sorted(dir(MSt)) if n.startswith("test_"))],
     "fe": calls(MF) + calls(TM) + calls(MR),
     "history_row": [KA.test_history_row_by_hand, KA.test_first_history_row_has_no_change_columns,
                     KA.test_history_row_follows_its_own_parameters, KA.test_history_row_without_bars_or_without_shells,
@@ -112,6 +116,7 @@ RULES = [
     (r"^anatomy\.", "anatomy"),
     (r"^loads\.|^loadcases\.", "loads"),
     (r"^bars\.|^geometry\.|^checks\.", "fe"),
+    (r"^states\.", "states"),
 ]
 
 
