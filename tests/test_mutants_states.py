@@ -37,6 +37,8 @@ def test_generation_in_use(tmp_path):
     assert st._generation_in_use(cp) is None                      # not this checkpoint's
     np.savez(cp, history=np.zeros(2))
     assert st._generation_in_use(cp) is None                      # an index without states
+    np.savez(cp, states_file=np.array("checkpoint.sections-a.bin", dtype=object))
+    assert st._generation_in_use(cp) is None                      # a pickled entry is not read
     cp.write_bytes(b"not a zip")
     assert st._generation_in_use(cp) is None                      # unreadable
 
@@ -57,6 +59,9 @@ def test_append_writes_rows_and_hashes_by_hand(tmp_path):
     log = st.StatesLog.fresh(cp, 3)
     log.append(np.zeros((0, 3), int))
     assert not log.path.exists() and log.blocks == []              # nothing for no rows
+    empty = log.index()                                            # no block yet: still ints and hashes
+    assert empty["states_blocks"].dtype == np.int64 and empty["states_hashes"].dtype == np.dtype("U64")
+    assert empty["states_blocks"].size == 0 and empty["states_hashes"].size == 0
     log.append(np.array([[1, 2, 3]]))
     log.append(np.array([[4, 5, -6], [7, 8, 300]]))
     first, second = le16([1, 2, 3]), le16([4, 5, -6, 7, 8, 300])
