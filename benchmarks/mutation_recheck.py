@@ -63,7 +63,8 @@ def calls(module):
 G = {
     "loads": calls(ML),
     "states": [lambda f=f: f(tmp()) if "tmp_path" in inspect.signature(f).parameters else f()
-               for f in (getattr(MSt, n) for n in sorted(dir(MSt)) if n.startswith("test_"))],
+               for f in (getattr(MSt, n) for n in sorted(dir(MSt)) if n.startswith("test_"))]
+              + [lambda: MM.test_read_checkpoint_refuses_another_fingerprint(tmp())],
     "fe": calls(MF) + calls(TM) + calls(MR),
     "history_row": [KA.test_history_row_by_hand, KA.test_first_history_row_has_no_change_columns,
                     KA.test_history_row_follows_its_own_parameters, KA.test_history_row_without_bars_or_without_shells,
@@ -116,7 +117,7 @@ RULES = [
     (r"^anatomy\.", "anatomy"),
     (r"^loads\.|^loadcases\.", "loads"),
     (r"^bars\.|^geometry\.|^checks\.", "fe"),
-    (r"^states\.", "states"),
+    (r"^states\.|^checkpoint\.", "states"),
 ]
 
 

@@ -1,6 +1,7 @@
 """The states file of a checkpoint (femurbook.method.states) by hand: its name, its bytes
 (little-endian int16 rows), the SHA-256 of each appended block, and every refusal on reading."""
 import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -126,3 +127,131 @@ def test_remove_other(tmp_path):
     a.write_bytes(b"old")
     st.StatesLog(cp, "b", 2).remove_other()
     assert not a.exists()
+
+
+# ------------------------------------------------------------------ the run's fingerprint, spelled out
+def fingerprint_by_hand(parts, beams, params, formulation):
+    """The recipe of a checkpoint's fingerprint, written out: SHA-256 over, for each array in turn,
+    its shape and dtype as text and its bytes; then, with beams, b"beams", shape and bytes of the
+    beams, their E and nu; then the parameters (without max_iterations) and the formulation as
+    JSON with sorted keys. A checkpoint resumes only under the same recipe."""
+    h = hashlib.sha256()
+    for a in parts:
+        a = np.ascontiguousarray(a)
+        h.update(str(a.shape).encode() + str(a.dtype).encode())
+        h.update(a.tobytes())
+    for a in beams:
+        a = np.ascontiguousarray(a)
+        h.update(b"beams" + str(a.shape).encode() + a.tobytes())
+    d = {k: v for k, v in params.items() if k != "max_iterations"}
+    h.update(json.dumps(d, sort_keys=True).encode())
+    h.update(json.dumps(formulation, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def test_model_fingerprint_by_hand():
+    from femurbook.fe.structure import Structure
+    from femurbook.method.checkpoint import model_fingerprint
+    from femurbook.method.mechanostat import AdaptationParameters
+
+    s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10, 0], [0.0, 0, 10]]))
+    s.add_bars([[0, 1], [1, 2], [2, 3]], 1.5, E=18000.0)
+    s.add_shells([[0, 1, 2]], 1.0, E=17000.0, nu=0.3)
+    s.fix([0], "all")
+    s.add_load([3], [0.0, 0.0, -100.0])
+    p = AdaptationParameters()
+    b0, s0 = np.array([3, 4, 5], np.int16), np.array([2], np.int16)
+    parts = (s.nodes, s.bars, s.shells, s.loads, s.supports, s.bar_E, s.shell_E, s.shell_nu, b0, s0)
+    fp = model_fingerprint(s, p, b0, s0)
+    assert fp == fingerprint_by_hand(parts, (), p.to_dict(), s.formulation())
+    # max_iterations is left out: a stopped run resumes with a higher limit
+    d = p.to_dict()
+    d["max_iterations"] = 10 ** 6
+    assert fp == fingerprint_by_hand(parts, (), d, s.formulation())
+    # beams as trabeculae add their own part
+    sb = Structure(s.nodes)
+    sb.add_beams([[0, 1], [1, 3]], radius=0.2, E=15000.0, nu=0.25)
+    sb.add_shells([[0, 1, 2]], 1.0)
+    partsb = (sb.nodes, sb.bars, sb.shells, sb.loads, sb.supports, sb.bar_E, sb.shell_E, sb.shell_nu, b0[:2], s0)
+    fpb = model_fingerprint(sb, p, b0[:2], s0)
+    assert fpb == fingerprint_by_hand(partsb, (sb.beams, sb.beam_E, sb.beam_nu), p.to_dict(), sb.formulation())
+    assert fpb != fingerprint_by_hand(partsb, (), p.to_dict(), sb.formulation())
+
+
+# ------------------------------------------------------------------ a checkpoint written and read back
+def shelled_tripod(tmp_path, iterations=2):
+    """The tripod of tests/test_mutants_method.py with a shell on its fixed base: 3 bars, 1 shell."""
+    from femurbook import Structure
+    from femurbook.method.adaptation import adapt
+    from femurbook.method.mechanostat import PAPER
+
+    th = np.radians([0, 120, 240])
+    nodes = np.vstack([[0, 0, 40.0], np.column_stack([40 * np.cos(th), 40 * np.sin(th), np.zeros(3)])])
+    s = Structure(nodes)
+    s.add_bars([[0, 1], [0, 2], [0, 3]], area=np.pi * 0.01)
+    s.add_shells([[1, 2, 3]], 1.0)
+    s.fix([1, 2, 3])
+    s.add_load([0], [0.0, 0.0, -30.0])
+    ck = tmp_path / "ck.npz"
+    res = adapt(s, PAPER.replace(max_iterations=iterations), checkpoint=ck, progress=False)
+    return ck, res
+
+
+def resave(ck, **changes):
+    with np.load(ck, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    data.update(changes)
+    for k in [k for k, v in changes.items() if v is None]:
+        del data[k]
+    np.savez(ck, **data)
+
+
+def test_checkpoint_round_trip_and_refusals(tmp_path):
+    from femurbook.errors import CheckpointError
+    from femurbook.method.checkpoint import _read_checkpoint, read_checkpoint
+
+    ck, res = shelled_tripod(tmp_path)
+    back, log = _read_checkpoint(ck)
+    assert log is not None and log.generation == "a" and log.width == 4         # 3 bars + 1 shell
+    assert back.bar_sections.shape == (3, 3) and back.shell_sections.shape == (3, 1)
+    np.testing.assert_array_equal(back.bar_sections, res.bar_sections)
+    np.testing.assert_array_equal(back.shell_sections, res.shell_sections)
+    np.testing.assert_array_equal(back.bar_strain, res.bar_strain)
+    np.testing.assert_array_equal(back.shell_strain, res.shell_strain)
+    assert set(back.history) == set(res.history)
+    for c in res.history:
+        np.testing.assert_array_equal(back.history[c], res.history[c])
+    with np.load(ck) as z:
+        fp = str(z["fingerprint"])
+    assert read_checkpoint(ck, fp).iterations == res.iterations                     # its own fingerprint: read
+
+    def refused(message, fingerprint=None):
+        with pytest.raises(CheckpointError) as err:
+            read_checkpoint(ck, fingerprint)
+        assert str(err.value) == message
+
+    refused(f"checkpoint {ck} was written for a different model or different parameters; it was left untouched",
+            "0" * 64)
+    states = st.states_path(ck, "a")
+    raw = bytearray(states.read_bytes())
+    raw[0] ^= 1
+    states.write_bytes(bytes(raw))
+    refused(f"checkpoint {ck} is corrupted: its states file ck.sections-a.bin was altered")
+    raw[0] ^= 1
+    states.write_bytes(bytes(raw))
+    # n history rows go with n or n + 1 states (3 states here): 2 rows are read, 1 row is refused
+    n = len(res.history["iteration"])
+    assert n == 3 and len(res.bar_sections) == 3
+    resave(ck, **{f"history_{c}": np.asarray(v)[:2] for c, v in res.history.items()})
+    assert read_checkpoint(ck).bar_sections.shape == (3, 3)
+    resave(ck, **{f"history_{c}": np.asarray(v)[:1] for c, v in res.history.items()})
+    refused(f"checkpoint {ck} is corrupted (history and states disagree in length)")
+    resave(ck, bar_count=None)
+    with pytest.raises(CheckpointError) as err:
+        read_checkpoint(ck)
+    assert str(err.value).startswith(f"checkpoint {ck} is corrupted (") and "bar_count" in str(err.value)
+    other = tmp_path / "other.npz"
+    np.savez(other, something=np.zeros(2))
+    with pytest.raises(CheckpointError) as err:
+        read_checkpoint(other)
+    assert str(err.value) == f"{other} is not a femurbook adaptation checkpoint"
