@@ -250,3 +250,32 @@ def test_checks_count_and_scale_by_hand():
     checks.two_node_lengths(nodes, np.array([[2, 3]]), "bar")                  # 1e-10 mm > 1e-12 × 1 mm
     big_and_small = np.array([[0.0, 0, 0], [100.0, 0, 0], [0.0, 100, 0], [0.0, 0, 0], [1.0, 0, 0], [0.5, 1e-9, 0]])
     checks.triangles(big_and_small, np.array([[0, 1, 2], [3, 4, 5]]))            # 2·area 1e-9 > 1e-10 × 1²
+
+
+# ------------------------------------------------------------------ a solve with its closed form
+def test_axial_bar_solve_by_hand():
+    """One bar, 100 mm along x, E = 18,000 MPa, A = 2 mm², fixed at node 0, pulled at node 1 by
+    P = 1000 N (held in y and z): u = P L/(E A) = 1e5/36,000 = 2.7778 mm, ε = P/(E A) = 0.027778,
+    N = P, and the support pushes back with -P along x."""
+    from femurbook.fe.structure import Structure
+
+    for nodes, load, dofs in ((np.array([[0.0, 0, 0], [100.0, 0, 0]]), [1000.0, 0, 0], "y z"),
+                              (np.array([[0.0, 0], [100.0, 0]]), [1000.0, 0], "y")):
+        s = Structure(nodes)
+        s.add_bars([[0, 1]], 2.0, E=18000.0)
+        s.fix([0], "all")
+        s.fix([1], dofs)
+        s.add_load([1], load)
+        r = s.solve()
+        d = nodes.shape[1]
+        assert r.displacement.shape == (2, d)
+        assert r.displacement[1, 0] == pytest.approx(1e5 / 36000.0, rel=1e-9)
+        np.testing.assert_allclose(r.displacement[0], 0.0, atol=1e-12)
+        np.testing.assert_allclose(r.displacement[1, 1:], 0.0, atol=1e-12)
+        assert r.bar_strain.tolist() == pytest.approx([1000.0 / 36000.0], rel=1e-9)
+        assert r.bar_force.tolist() == pytest.approx([1000.0], rel=1e-9)
+        assert r.reactions.shape == (2, 6)
+        assert r.reactions[0, 0] == pytest.approx(-1000.0, rel=1e-9)
+        np.testing.assert_allclose(r.reactions[0, 1:], 0.0, atol=1e-9)
+        np.testing.assert_allclose(r.reactions[1], 0.0, atol=1e-9)
+        assert 0.0 <= r.residual <= r.residual_bound
