@@ -116,7 +116,7 @@ RULES = [
     (r"^measures\.", "measures"),
     (r"^anatomy\.", "anatomy"),
     (r"^loads\.|^loadcases\.", "loads"),
-    (r"^bars\.|^geometry\.|^checks\.", "fe"),
+    (r"^bars\.|^geometry\.|^checks\.|^result\.", "fe"),
     (r"^states\.|^checkpoint\.", "states"),
 ]
 

@@ -279,3 +279,15 @@ def test_axial_bar_solve_by_hand():
         np.testing.assert_allclose(r.reactions[0, 1:], 0.0, atol=1e-9)
         np.testing.assert_allclose(r.reactions[1], 0.0, atol=1e-9)
         assert 0.0 <= r.residual <= r.residual_bound
+        assert r.rotation.shape == (2, 3) and not r.rotation.any()          # bars have no rotations
+    # a load on a supported DOF goes straight into the support: 50 N more at node 0 along x
+    s.add_load([0], [50.0, 0.0])
+    assert s.solve().reactions[0, 0] == pytest.approx(-1050.0, rel=1e-9)
+
+
+def test_overflow_message():
+    from femurbook.fe.result import overflow_message
+
+    assert overflow_message(2.5e300) == ("the solve overflowed double precision (largest load 2.5e+300): the loads, "
+                                         "sizes or moduli are far outside any physical range; check their units "
+                                         "(N, mm, MPa)")
