@@ -306,7 +306,8 @@ def test_sigint_handler_survives_every_gmsh_session():
         with meshing.gmsh_session("failing"):
             raise RuntimeError("a failure inside the session")
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    import gmsh
+    from femurbook.femur.meshing import load_gmsh
+    gmsh = load_gmsh()
 
     assert not gmsh.isInitialized()
 

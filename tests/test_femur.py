@@ -83,7 +83,8 @@ def test_save_load_and_cache(model, tmp_path, cache):
     assert back.landmarks["neck_shaft_angle"] == model.landmarks["neck_shaft_angle"]
     again = femur.build_model(edge=EDGE)
     assert again.info["cached"] and np.array_equal(again.bars, model.bars)
-    import gmsh
+    from femurbook.femur.meshing import load_gmsh
+    gmsh = load_gmsh()
 
     from femurbook.femur import shipped
 

@@ -204,3 +204,36 @@ def test_intact_reference_is_the_whole_femur_meshed_as_the_operated_one(operated
     assert len(ref.nodes) > 1.5 * len(quick.nodes)  # the refinement near the stem is there
     r = ref.structure().solve()
     assert np.abs(r.reactions[:, :3].sum(axis=0) + ref.total_load()).max() < 1e-9 * np.abs(ref.load_forces).sum()
+
+
+_MESH_HASH = """
+import hashlib, sys
+import numpy as np
+from femurbook.femur.implant import Osteotomy, mesh_operated, operated_surfaces, stem_points
+from femurbook.femur.model import femur_surface
+from femurbook.femur.stem import Stem
+v, f, lm = femur_surface()
+stem = Stem()
+points, groups, _, _ = operated_surfaces(v, f, lm, stem, Osteotomy())
+nodes, bone, tets = mesh_operated(points, groups, stem_points(stem, lm, 3.0), 9.0, 3.0)
+h = hashlib.sha256(np.ascontiguousarray(nodes).tobytes())
+h.update(np.ascontiguousarray(bone).tobytes()); h.update(np.ascontiguousarray(tets).tobytes())
+print(len(nodes), h.hexdigest())
+"""
+
+
+def test_the_operated_mesh_does_not_depend_on_the_openmp_threads():
+    """gmsh's mesh of the operated femur, in fresh processes with 1, 2 and 3 OpenMP threads (a
+    study worker runs with one, a laptop with all its cores): the same nodes and tetrahedra."""
+    import os
+    import subprocess
+    import sys
+
+    out = set()
+    for threads in ("1", "2", "3"):
+        env = {**os.environ, "OMP_NUM_THREADS": threads}
+        run = subprocess.run([sys.executable, "-c", _MESH_HASH], env=env, capture_output=True, text=True,
+                             timeout=600)
+        assert run.returncode == 0, run.stderr[-2000:]
+        out.add(run.stdout.strip())
+    assert len(out) == 1, out

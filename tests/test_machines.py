@@ -115,7 +115,8 @@ def test_models_are_identical_on_every_code_path(runs):
 @pytest.mark.slow
 def test_the_generator_gives_the_shipped_femur(runs):
     """With the gmsh release the shipped models were made with, regenerating gives them back."""
-    import gmsh
+    from femurbook.femur.meshing import load_gmsh
+    gmsh = load_gmsh()
 
     from femurbook.femur import shipped
 

@@ -89,7 +89,8 @@ def test_quantize_is_exact_on_the_grid():
 def test_regenerated_quick_model_is_the_shipped_one():
     # gmsh builds the quick femur afresh: with the manifest's gmsh it must give the shipped
     # model bit for bit (nodes, elements, the load nodes of Table 1, supports, landmarks)
-    import gmsh
+    from femurbook.femur.meshing import load_gmsh
+    gmsh = load_gmsh()
 
     entry = shipped.manifest()["quick"]
     if gmsh.__version__ != entry["generated_with"]["gmsh"]:

@@ -310,7 +310,8 @@ _SOLVE_AND_HASH = """
 import sys, hashlib
 sys.path.insert(0, {tests!r})
 if {gmsh_first}:
-    import gmsh
+    from femurbook.femur.meshing import load_gmsh
+    gmsh = load_gmsh()
 import numpy as np
 from femurbook.fe import solve as fsolve
 from test_solve import ball_model

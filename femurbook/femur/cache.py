@@ -77,8 +77,10 @@ def gmsh_version() -> str:
     try:
         return version("gmsh")
     except PackageNotFoundError:  # gmsh installed without a package record (e.g. from source)
+        from .meshing import _import_gmsh_single_threaded
+
         try:
-            import gmsh
+            gmsh = _import_gmsh_single_threaded()
         except (ImportError, OSError):
             return "?"
         return gmsh.__version__

@@ -53,11 +53,36 @@ GMSH_LIBRARIES = ("libglu1-mesa libgl1 libxrender1 libxcursor1 libxfixes3 libxex
                   "libxinerama1 libgomp1")
 
 
+def _import_gmsh_single_threaded():
+    """``import gmsh`` with its OpenMP runtime started on one thread.
+
+    gmsh's OpenMP runtime takes its thread count from ``OMP_NUM_THREADS`` when it is loaded, and
+    some of gmsh's work on reparametrised surfaces depends on that count even with every gmsh
+    thread option at 1: the operated femur's mesh had 4854 nodes with two threads and 4856 with
+    one. So the variable is 1 while gmsh loads, whatever the machine or the study worker sets,
+    and is put back at once (numpy's and MKL's threads are not touched)."""
+    import os
+    import sys
+
+    if "gmsh" in sys.modules:
+        return sys.modules["gmsh"]
+    saved = os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        import gmsh
+    finally:
+        if saved is None:
+            os.environ.pop("OMP_NUM_THREADS", None)
+        else:
+            os.environ["OMP_NUM_THREADS"] = saved
+    return gmsh
+
+
 def load_gmsh():
     """The ``gmsh`` module; :class:`MissingLibraryError` (one line, naming what to install) where it
     cannot be loaded, e.g. on a server without the OpenGL client libraries its wheel links."""
     try:
-        import gmsh
+        gmsh = _import_gmsh_single_threaded()
     except (ImportError, OSError) as err:
         why = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise MissingLibraryError(

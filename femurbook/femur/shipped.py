@@ -99,10 +99,12 @@ def write_shipped(names=None, folder=DATA, verbose=True) -> dict:
 
     A maintainer's tool: the result depends on the gmsh release (recorded in the manifest).
     """
-    import gmsh
     from importlib.metadata import version
 
     from . import model as femur
+    from .meshing import load_gmsh
+
+    gmsh = load_gmsh()
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
