@@ -129,7 +129,7 @@ def zones_figure(table: dict):
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xticks(np.arange(len(zones)), [f"zone {z}" for z in zones])
     ax.set_ylabel("bone volume, operated vs intact (%)")
-    ax.legend(fontsize=8, frameon=False)
+    ax.legend(fontsize=9, frameon=False, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     return fig
 
