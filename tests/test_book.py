@@ -144,7 +144,8 @@ def _before_exercises(path):
 #: calls that put a picture on the page (outside a function that only defines a drawing)
 DRAWING = {"plt.subplots", "plt.figure", "plt.show", "plt.imshow", "sliders", "display",
            "plots.mechanostat_zones", "plots.coronal_slice", "plots.convergence_history",
-           "plots.cortical_thickness_map"}
+           "plots.cortical_thickness_map", "plots.study_scatter", "plots.sensitivity_ranking",
+           "operated.zones_figure", "operated.slice_figure", "zones_figure", "slice_figure"}
 
 
 def _draws(source):

@@ -108,3 +108,13 @@ def test_an_implant_run_refuses_the_run_options_it_does_not_take():
         with pytest.raises(StudyError, match=r"an implant run is the quick femur under the paper's loads; "
                                              r"(loads|cycles|trabeculae|stimulus|contact) does not apply"):
             parse_study(_study(factors, base=base))
+
+
+def test_a_study_figure_labels_its_axes_with_units():
+    from femurbook.pipeline.study import axis_label
+
+    assert axis_label("target_strain") == ("target strain (µε)", 1e6)   # 0.00125 drawn as 1250
+    assert axis_label("mode_2") == ("shape mode 2 (SD)", 1.0)
+    assert axis_label("trabecular_volume_mm3") == ("trabecular volume (mm³)", 1.0)
+    assert axis_label("edge") == ("edge (mm)", 1.0)
+    assert axis_label("iterations") == ("iterations", 1.0)            # a count has no unit

@@ -284,11 +284,14 @@ def cortical_thickness_map(nodes, shells, thickness, views=("anterior", "posteri
 
 
 # --------------------------------------------------------------------------- studies
-def study_scatter(rows, factors, outputs):
+def study_scatter(rows, factors, outputs, labels=None):
     """Each output (rows of panels) against each factor (columns) of a study's table; None if nothing to plot.
 
     ``rows``: the table as dicts (``femurbook.pipeline.study.collect``); only finished runs are drawn.
+    ``labels``: {column: (axis label with its unit, scale)}, a value drawn as value·scale (e.g. a
+    strain in µε: 1e6); a column without one is labelled with its name.
     """
+    labels = labels or {}
     ok = [r for r in rows if r.get("state") == "done"]
     factors = [f for f in factors if len({r[f] for r in ok}) > 1]
     if not ok or not factors or not outputs:
@@ -298,20 +301,21 @@ def study_scatter(rows, factors, outputs):
                                                                    1.9 * len(outputs) + 0.6),
                              squeeze=False, sharex="col")
     for j, f in enumerate(factors):
-        x = np.array([float(r[f]) for r in ok])
+        x_label, x_scale = labels.get(f, (f, 1.0))
+        x = np.array([float(r[f]) for r in ok]) * x_scale
         for i, o in enumerate(outputs):
             ax = axes[i, j]
-            y = np.array([float(r[o]) for r in ok])
+            y_label, y_scale = labels.get(o, (o.replace("groups.head_vs_joint_force.", "head ").replace(".", " "), 1.0))
+            y = np.array([float(r[o]) for r in ok]) * y_scale
             ax.plot(x, y, "o", ms=4, color="C0")
             # mean of y at each level: the main effect of the factor
             lv = np.unique(x)
             if len(lv) < len(x):
                 ax.plot(lv, [np.nanmean(y[x == v]) for v in lv], "-", color="C1", lw=1)
             if i == len(outputs) - 1:
-                ax.set_xlabel(f)
+                ax.set_xlabel(x_label)
             if j == 0:
-                ax.set_ylabel(o.replace("groups.head_vs_joint_force.", "head ").replace(".", " "),
-                              fontsize=SMALLEST_FONT)
+                ax.set_ylabel(y_label, fontsize=SMALLEST_FONT)
             ax.tick_params(labelsize=SMALLEST_FONT)
     fig.tight_layout()
     return fig

@@ -37,8 +37,8 @@ The modules: :mod:`.catalogue` (the factors and outputs a study may name), :mod:
 folders, resume), :mod:`.table` (the table, sensitivities, plots, provenance).
 """
 from .catalogue import (BASE_KEYS, CATEGORICAL_FACTORS, DEFAULT_OUTPUTS, DEFAULTS, INTEGER_FACTORS,
-                        LANDMARK_OUTPUTS, NUMERIC_FACTORS, OUTPUTS, StudyError, calcar_thickness, known_factors,
-                        output_value)
+                        LANDMARK_OUTPUTS, NUMERIC_FACTORS, OUTPUTS, StudyError, axis_label, calcar_thickness,
+                        known_factors, output_value)
 from .runner import (StudyLock, check_scheduler_address, check_study_folder, execute_run, finished, model_for,
                      prepare_study_folder, run_study)
 from .schema import MAX_LEVELS, MAX_RUNS, check_study_data, study_files_markdown, study_schema
@@ -48,7 +48,7 @@ from .table import (collect, cpu_model, numeric_factors, provenance, read_table,
 
 __all__ = ["run_study", "load_study", "parse_study", "read_table", "collect", "StudyError", "Study", "Run",
            "OUTPUTS", "DEFAULT_OUTPUTS", "LANDMARK_OUTPUTS", "NUMERIC_FACTORS", "CATEGORICAL_FACTORS",
-           "INTEGER_FACTORS", "DEFAULTS", "BASE_KEYS", "DESIGNS", "STUDY_FORMAT", "known_factors", "output_value",
+           "INTEGER_FACTORS", "DEFAULTS", "BASE_KEYS", "DESIGNS", "STUDY_FORMAT", "known_factors", "output_value", "axis_label",
            "calcar_thickness", "execute_run", "model_for", "params_for", "prepare_study_folder", "run_state",
            "sobol_problem", "numeric_factors", "standardised_regression", "sobol_indices", "write_table",
            "write_outputs", "provenance", "cpu_model", "StudyLock", "check_scheduler_address", "check_study_folder",

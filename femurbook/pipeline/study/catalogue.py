@@ -111,6 +111,24 @@ DEFAULT_OUTPUTS = ("iterations", "effective_bars", "effective_fraction", "trabec
                    "groups.head_vs_joint_force.compression.volume_mm3", "calcar_mm", "neck_shaft_angle")
 
 
+def axis_label(name: str) -> tuple[str, float]:
+    """(axis label with its unit, scale) of a study column for a figure: a strain in µε (scale
+    1e6), a length in mm, a volume in mm³, a shape mode in SD; a column without a unit by its name."""
+    if _is_mode(name):
+        return f"shape mode {name[5:]} (SD)", 1.0
+    if name in NUMERIC_FACTORS:
+        unit = NUMERIC_FACTORS[name][1]
+        short = name.replace("_", " ")
+        if unit == "strain":
+            return f"{short} (µε)", 1e6
+        return (f"{short} ({unit})" if unit else short), 1.0
+    short = name.replace("groups.head_vs_joint_force.", "head ").replace("_mm3", "").replace("_mm", "")
+    short = short.replace(".", " ").replace("_", " ")
+    description = OUTPUTS.get(name, "")
+    unit = description.rsplit(", ", 1)[1] if ", " in description else ""
+    return (f"{short} ({unit})" if unit and len(unit) <= 8 else short), 1.0
+
+
 def output_value(summary: dict, name: str) -> float:
     """The value of output ``name`` in a run's summary dict (NaN where the summary has none)."""
     if name in LANDMARK_OUTPUTS:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ...io import atomic_write
 from ..output import write_json
-from .catalogue import CATEGORICAL_FACTORS, StudyError, output_value
+from .catalogue import CATEGORICAL_FACTORS, StudyError, axis_label, output_value
 from .spec import Study, sobol_problem
 
 
@@ -155,7 +155,8 @@ def write_outputs(study: Study, out, rows, scheduler=None, worker_cpus=None) -> 
 
     import matplotlib.pyplot as plt
 
-    fig = plots.study_scatter(rows, numeric_factors(study), study.outputs)
+    columns = list(numeric_factors(study)) + list(study.outputs)
+    fig = plots.study_scatter(rows, numeric_factors(study), study.outputs, {c: axis_label(c) for c in columns})
     if fig is not None:
         atomic_write(out / "outputs_vs_factors.png", fig, dpi=100)
         plt.close(fig)
