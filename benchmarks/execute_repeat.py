@@ -72,7 +72,7 @@ def main(argv=None) -> int:
     print(f"jupyter execute, {args.repeat} runs per chapter, on {cpu_name()} "
           f"({os.cpu_count()} logical CPUs), FEMURBOOK_QUICK={os.environ.get('FEMURBOOK_QUICK', '')!r}")
     with tempfile.TemporaryDirectory(prefix=".femurbook-execute-", dir=ROOT) as tmp:   # appendix B reads ../benchmarks
-        out = Path(tmp) / "notebooks"
+        out = Path(tmp)   # a folder at the top of the clone, as the notebook edition expects
         written = edition(out, log=lambda *a: None)
         books = sorted(n for n in written if n.suffix == ".ipynb" and n.name[:2].isdigit())
         if args.chapter:
