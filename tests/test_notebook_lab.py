@@ -184,13 +184,28 @@ def test_the_edition_in_jupyterlab_folds_solutions_runs_and_its_slider_redraws(l
     for raw in (":::{", "{cite", "{ref}", "{numref}"):
         assert raw not in text, f"raw MyST {raw!r} on the page"
     assert not re.search(r"^\(ch\d\d[\w-]*\)=\s*$", text, re.M)
-    details = driver.execute_script(
-        "return Array.from(document.querySelectorAll('.jp-RenderedMarkdown details'))"
-        ".map(d => [d.open, d.querySelector('summary').textContent]);")
-    assert [title for _, title in details] == re.findall(r"^:::\{dropdown\} (.*)$", source, re.M)
+    titles = re.findall(r"^:::\{dropdown\} (.*)$", source, re.M)
+    deadline = time.monotonic() + 60      # the Markdown cells render one after another
+    while True:
+        details = driver.execute_script(
+            "return Array.from(document.querySelectorAll('.jp-RenderedMarkdown details'))"
+            ".map(d => [d.open, d.querySelector('summary').textContent]);")
+        if len(details) >= len(titles) or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
+    assert [title for _, title in details] == titles
+    text = driver.execute_script(           # every Markdown cell rendered now: no raw MyST in any
+        "return Array.from(document.querySelectorAll('.jp-MarkdownCell .jp-RenderedMarkdown'))"
+        ".map(e => e.textContent).join('\\n');")
+    for raw in (":::{", "{cite", "{ref}", "{numref}"):
+        assert raw not in text, f"raw MyST {raw!r} on the page"
     assert details and not any(is_open for is_open, _ in details), "a solution is open"
     collapsed = driver.execute_script("return document.querySelectorAll('.jp-Cell .jp-InputPlaceholder').length;")
-    assert collapsed == source.count(":tags: [hide-cell]")
+    import jupytext
+
+    hidden = [c for c in jupytext.reads(source, fmt="md:myst").cells
+              if c.cell_type == "code" and "hide-cell" in c.metadata.get("tags", [])]
+    assert collapsed == len(hidden)      # every solution's code cell, whatever form its tags take
 
     _menu(driver, "Run", "Run All Cells")
     # done: every shown prompt numbered (a collapsed cell shows none) and the kernel idle

@@ -140,13 +140,14 @@ def slice_figure(models: dict, results: dict, params=PAPER, width: float = 5.0):
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
+    from ..femur.landmarks import HEAD_RADIUS
     from ..results.plots import _plane_axes, coronal_slice, proximal_plane_normal
 
     m = models["operated"]
     lm = m.landmarks
     centre = np.asarray(lm.get("head_centre", np.zeros(3)), float)
     normal = proximal_plane_normal(lm)
-    R = float(lm.get("head_radius", 23.0))
+    R = float(lm.get("head_radius", HEAD_RADIUS))
     gt = np.asarray(lm.get("greater_trochanter_lateral", [-3.2 * R, 0, 0]), float)
     tip = np.asarray(lm["stem_tip"], float)
     _, e1, e2 = _plane_axes(normal)
