@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -25,17 +24,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def cpu_name() -> str:
-    """The CPU's model name (Linux ``/proc/cpuinfo``; elsewhere the platform's processor)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def execute(notebook: Path, stall: float) -> tuple[str, float, str]:
@@ -68,8 +56,9 @@ def main(argv=None) -> int:
         p.error("--repeat must be at least 1")
 
     from femurbook.pipeline.notebooks import edition
+    from femurbook.pipeline.study import cpu_model
 
-    print(f"jupyter execute, {args.repeat} runs per chapter, on {cpu_name()} "
+    print(f"jupyter execute, {args.repeat} runs per chapter, on {cpu_model()} "
           f"({os.cpu_count()} logical CPUs), FEMURBOOK_QUICK={os.environ.get('FEMURBOOK_QUICK', '')!r}")
     with tempfile.TemporaryDirectory(prefix=".femurbook-execute-", dir=ROOT) as tmp:   # appendix B reads ../benchmarks
         out = Path(tmp)   # a folder at the top of the clone, as the notebook edition expects

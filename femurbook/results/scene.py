@@ -338,6 +338,10 @@ class Scene:
             elif len(t):
                 self._cortex.cell_data["thickness_mm"][:] = t
                 self._cortex.Modified()
+        return self._label(text)
+
+    def _label(self, text) -> "Scene":
+        """The title and the state's ``text`` at the top of the picture."""
         label = "\n".join(x for x in (self.title, text) if x)
         if "text" in self._actors:
             self._actors["text"].SetInput(label)
@@ -370,13 +374,7 @@ class Scene:
             self._actors["legend"] = self.plotter.add_text(
                 "red: bars in tension\nblue: bars in compression\ngrey: cortex", position="lower_left",
                 font_size=11, color="black", render=False)
-        label = "\n".join(x for x in (self.title, text) if x)
-        if "text" in self._actors:
-            self._actors["text"].SetInput(label)
-        elif label:
-            self._actors["text"] = self.plotter.add_text(label, position=(8, self.plotter.window_size[1] - 48),
-                                                         font_size=11, color="black", render=False)
-        return self
+        return self._label(text)
 
     def image(self) -> np.ndarray:
         """The picture as an (height, width, 3) uint8 array."""
