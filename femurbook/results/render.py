@@ -98,10 +98,8 @@ def groups(model, result, state=-1, path=None, *, width=GROUPS_SLAB, min_radius=
                width=width, colour="sign", min_radius=min_radius, window_size=window_size, params=result.params,
                **scene_kw) as sc:
         img = sc.set_state(result.bar_sections[-1], result.shell_sections[-1], bar_strain=result.bar_strain).image()
-        shown = dict(sc.shown)
     if path is not None:
         write_png(path, img)
-    groups.shown = shown
     return img
 
 
