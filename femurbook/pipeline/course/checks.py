@@ -1336,6 +1336,484 @@ def _ex_7_3(ns, values):
     return out
 
 
+# --- chapter 8: loads and supports ----------------------------------------------------------------
+
+#: exercise 8.1's bar: its strain in walking and in sit-to-stand (strain), and their daily cycles
+STRAINS_8_1, CYCLES_8_1 = np.array([[-900e-6], [1800e-6]]), np.array([6000.0, 50.0])
+
+
+def _zone_name(name, value) -> str:
+    zones = Mechanostat.ZONES
+    if not isinstance(value, str) or value.strip().lower() not in zones:
+        raise AnswerError(f"`{name}` should be the name of a zone, one of {', '.join(repr(z) for z in zones)}, "
+                          f"not {value!r}")
+    return value.strip().lower()
+
+
+@_exercise("8.1", 2, "stimulus_max, stimulus_daily (the bar's stimulus, a strain with its sign, under \"max\" and "
+           "under \"daily\" with m = 4), zone_max, zone_daily (the zone each falls in: 'dead', 'resorption', "
+           "'lazy' or 'apposition')", ("stimulus_max", "stimulus_daily", "zone_max", "zone_daily"))
+def _ex_8_1(ns, values):
+    from ...method.stimulus import combine_strains
+
+    mx, daily = _array("stimulus_max", ns["stimulus_max"], ()), _array("stimulus_daily", ns["stimulus_daily"], ())
+    z_max, z_daily = _zone_name("zone_max", ns["zone_max"]), _zone_name("zone_daily", ns["zone_daily"])
+    if not values:
+        return []
+    e, n = STRAINS_8_1, CYCLES_8_1
+    ref_max = combine_strains(e, "max")[0]
+    ref_daily = combine_strains(e, "daily", cycles=n)[0]
+    m = PAPER.mechanostat
+    ref_z_max, ref_z_daily = (m.ZONES[int(m.zone([v])[0])] for v in (ref_max, ref_daily))
+    out = []
+    for name, got, ref in (("stimulus_max", mx, ref_max), ("stimulus_daily", daily, ref_daily)):
+        if _close(got, ref):
+            continue
+        if _close(got, ref * 1e6):
+            out.append(f"`{name}` is in µε: give it as a strain ({ref:.3g}), as combine_strains returns it")
+        elif _close(got, -ref):
+            out.append(f"`{name}` has the wrong sign: the stimulus keeps the sign of the case that "
+                       + ("has the largest magnitude, sit-to-stand (tension)" if name == "stimulus_max"
+                          else "contributes most, walking (compression)"))
+        elif name == "stimulus_max" and _close(np.abs(got), 900e-6):
+            out.append("`stimulus_max` is the walking strain: \"max\" takes the strain of largest magnitude")
+        elif name == "stimulus_daily" and _close(np.abs(got), np.abs(combine_strains(e, "daily", cycles=n[::-1])[0])):
+            out.append("`stimulus_daily` gives sit-to-stand the 6,000 cycles: walking has 6,000 a day, "
+                       "the chair rises 50")
+        elif name == "stimulus_daily" and _close(np.abs(got), np.abs(combine_strains(e, "daily", cycles=n,
+                                                                                       exponent=1.0)[0])):
+            out.append("`stimulus_daily` is the plain cycle-weighted mean (m = 1): the daily stimulus uses m = 4")
+        elif name == "stimulus_daily" and _close(np.abs(got), np.abs(combine_strains(e, "daily",
+                                                                                       cycles=[1.0, 1.0])[0])):
+            out.append("`stimulus_daily` weighs both cases alike: weigh each by its cycles per day")
+        else:
+            out.append(f"`{name}` is not lc.combine_strains of the two strains"
+                       + (" with cycles=[6000, 50]" if name == "stimulus_daily" else ""))
+    lo, hi = (round(v * 1e6) for v in m.lazy_zone)
+    for name, got, ref, stim in (("zone_max", z_max, ref_z_max, ref_max), ("zone_daily", z_daily, ref_z_daily,
+                                                                             ref_daily)):
+        if got != ref:
+            out.append(f"`{name}` is not the zone of {abs(stim) * 1e6:,.0f} µε: the zone reads |ε| against the "
+                       f"lazy zone {lo:,}–{hi:,} µε and the resorption strain "
+                       f"{m.resorption_strain * 1e6:,.0f} µε (Mechanostat.zone)")
+    return out
+
+
+#: exercise 8.2's contact half-angles (degrees)
+HALF_ANGLES_8_2 = (20.0, 40.0, 60.0, 80.0)
+
+
+def _head_model(key, ns):
+    model = ns.get("model")
+    if model is None or not all(hasattr(model, a) for a in ("nodes", "shells", "landmarks")):
+        raise AnswerError(f"Exercise {key}: `model` is not the chapter's femur model: run the chapter from the top "
+                          "(model = build_femur(quick=True)) before the exercise")
+    return model
+
+
+def spread_contact(model, angles=HALF_ANGLES_8_2):
+    """(nodes, largest nodal force in N) of the stance hip force spread by the cosine law at each half-angle."""
+    from ...femur import loadcases as lc
+
+    F = lc.activity("stance").hip_contact
+    got = [lc.head_contact(model, F, "distributed", half_angle=a) for a in angles]
+    return (np.array([len(ids) for ids, _ in got]), np.array([np.linalg.norm(f, axis=1).max() for _, f in got]),
+            np.array([np.abs(f).max() for _, f in got]))
+
+
+@_exercise("8.2", 2, "nodes_by_angle (the head nodes carrying the stance hip force, shape (4,): half-angles "
+           "20°, 40°, 60°, 80°), largest_by_angle (N, shape (4,): the largest nodal force at each)",
+           ("nodes_by_angle", "largest_by_angle"))
+def _ex_8_2(ns, values):
+    from ...femur import loadcases as lc
+    from ...femur.loadcases import BODY_WEIGHT, POINT_CONTACT_NODES
+
+    k = len(HALF_ANGLES_8_2)
+    count, largest = _array("nodes_by_angle", ns["nodes_by_angle"], (k,)), _array("largest_by_angle",
+                                                                               ns["largest_by_angle"], (k,))
+    if not values:
+        return []
+    ref_n, ref_f, component = spread_contact(_head_model("8.2", ns))
+    out = []
+    if np.array_equal(count, ref_n):
+        pass
+    elif np.all(count == POINT_CONTACT_NODES):
+        out.append("`nodes_by_angle` is the paper's point contact, 7 nodes: spread the force with "
+                   "lc.head_contact(model, F, \"distributed\", half_angle=angle)")
+    elif np.array_equal(count, ref_n[::-1]):
+        out.append("`nodes_by_angle` is in reverse: give the half-angles 20°, 40°, 60°, 80° in that order")
+    else:
+        out.append("`nodes_by_angle` is not the number of node ids head_contact returns at each half-angle")
+    if _close(largest, ref_f):
+        pass
+    elif _close(largest, ref_f / BODY_WEIGHT) or _close(largest, 100 * ref_f / BODY_WEIGHT):
+        out.append("`largest_by_angle` is in body weights: give the nodal force in N")
+    elif _close(largest, component):
+        out.append("`largest_by_angle` is the largest component: take the length of each nodal force, "
+                   "np.linalg.norm(f, axis=1)")
+    elif _close(largest, ref_f[::-1]):
+        out.append("`largest_by_angle` is in reverse: give the half-angles 20°, 40°, 60°, 80° in that order")
+    elif _close(largest * ref_n, np.full(k, np.linalg.norm(lc.activity("stance").hip_contact))):
+        out.append("`largest_by_angle` is the mean share |F|/n: the cosine law gives the nodes near the pole more")
+    else:
+        out.append("`largest_by_angle` is not the largest |f| of the distributed contact at each half-angle")
+    return out
+
+
+@_exercise("8.3", 2, "reactions_no_knee (N, shape (3,): the sum of the 3-2-1 support's reaction forces, stance "
+           "without the knee load)", ("reactions_no_knee",))
+def _ex_8_3(ns, values):
+    from ...femur import loadcases as lc
+
+    got = _array("reactions_no_knee", ns["reactions_no_knee"], (3,))
+    if not values:
+        return []
+    stance = lc.activity("stance")
+    ref = -stance.total()                         # equilibrium: the supports balance every applied force
+    if _close(got, ref, rtol=1e-6):
+        return []
+    size = np.linalg.norm(ref)
+    if _close(got, -ref, rtol=1e-6):
+        return ["`reactions_no_knee` has the sign of the loads: the reactions balance them, their sum is minus "
+                "the resultant of the case"]
+    if np.linalg.norm(got) < 1e-3 * size:
+        return ["`reactions_no_knee` is near zero, the balanced load set: leave the knee load out "
+                "(lc.case_loads(model, [stance], supports=\"fixed\"), solved on lc.structure(model, \"free\"))"]
+    if _close(got, ref / lc.BODY_WEIGHT, rtol=1e-6) or _close(got, 100 * ref / lc.BODY_WEIGHT, rtol=1e-6):
+        return ["`reactions_no_knee` is in body weights: give the forces in N"]
+    if _close(got, -stance.hip_contact, rtol=1e-6):
+        return ["`reactions_no_knee` balances the hip force alone: the supports carry the muscle forces too"]
+    return ["`reactions_no_knee` is not r.reactions[:, :3].sum(axis=0) of the stance case without the knee load"]
+
+
+# --- chapter 9: beams -------------------------------------------------------------------------------
+
+#: exercise 9.1's trabecula: E (MPa), tip load P (N), length L (mm), radius r0 (mm), target (strain)
+TRABECULA = dict(E=18000.0, P=0.01, L=4.0, r0=0.1, target=1250e-6)
+
+
+def cantilever_strain(radius, E=TRABECULA["E"], P=TRABECULA["P"], L=TRABECULA["L"]) -> float:
+    """The largest surface strain of a built-in beam of ``radius`` (mm) under a tip load P across its axis."""
+    s = Structure(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, L]]))
+    s.add_beams([[0, 1]], radius=radius, E=E)
+    s.fix([0])
+    s.add_load([1], [P, 0.0, 0.0])
+    return float(s.solve().beam_strain[0])
+
+
+@_exercise("9.1", 2, "strain_bar, strain_beam (strain: the largest surface strain at r = 0.1 mm as a bar sees it "
+           "and as a beam sees it), r_needed (mm: the radius whose beam surface strain is 1250 µε)",
+           ("strain_bar", "strain_beam", "r_needed"))
+def _ex_9_1(ns, values):
+    bar, beam, r = (_array(n, ns[n], ()) for n in ("strain_bar", "strain_beam", "r_needed"))
+    if not values:
+        return []
+    t = TRABECULA
+    ref = cantilever_strain(t["r0"])
+    # the surface strain falls as 1/r³ (ε = 4PL/(Eπr³)), so the radius for the target is the cube root
+    ref_r = t["r0"] * (ref / t["target"]) ** (1 / 3)
+    out = []
+    if abs(bar) > 1e-9 * ref:
+        out.append("`strain_bar` is not 0: a bar carries no load across its axis, so its axial strain is zero"
+                   + (" (P/(EA) is the strain of an axial load)" if _close(bar, t["P"] / (t["E"] * bar_area(t["r0"])))
+                      else ""))
+    if _close(beam, ref):
+        pass
+    elif _close(beam, ref * 1e6):
+        out.append("`strain_beam` is in µε: give it as a strain")
+    elif _close(beam, ref / 2):
+        out.append("`strain_beam` is half the beam's: the root moment is PL, not PL/2, and I = πr⁴/4, not the "
+                   "polar πr⁴/2")
+    elif _close(beam, 2 * ref):
+        out.append("`strain_beam` is twice the beam's: the surface lies at the radius r from the axis, not at "
+                   "the diameter")
+    else:
+        out.append("`strain_beam` is not M r/(EI) with M = PL at the built-in end and I = πr⁴/4")
+    if _close(r, ref_r):
+        pass
+    elif _close(r, t["r0"] * np.sqrt(ref / t["target"])):
+        out.append("`r_needed` scales the radius by the square root: the surface strain falls as 1/r³, so take "
+                   "the cube root")
+    elif _close(r, 2 * ref_r):
+        out.append("`r_needed` is the diameter: give the radius")
+    elif _close(r, t["r0"] * (ref / (t["target"] * 1e6)) ** (1 / 3)):
+        out.append("`r_needed` uses the target in µε: the target strain is 1250e-6")
+    else:
+        out.append("`r_needed` is not (4PL/(Eπ εt))^(1/3)")
+    return out
+
+
+@_exercise("9.2", 2, "zero_modes (the number of zero eigenvalues of beam3e's 12 × 12 stiffness), "
+           "rigid_rotation(theta, xa, xb) (a function: the 12 nodal displacements and rotations of the beam "
+           "from xa to xb turned rigidly by the small rotation theta, rad)", ("zero_modes", "rigid_rotation"))
+def _ex_9_2(ns, values):
+    from ...fe import beams as B
+
+    n0, f = _array("zero_modes", ns["zero_modes"], ()), ns["rigid_rotation"]
+    if not callable(f):
+        return ["`rigid_rotation` should be a function rigid_rotation(theta, xa, xb)"]
+    rng = np.random.default_rng(92)
+    cases = [(rng.normal(size=3) * 1e-3, rng.normal(size=3) * 5, rng.normal(size=3) * 5) for _ in range(3)]
+    out = []
+    for theta, xa, xb in cases:
+        try:
+            u = _array("rigid_rotation(theta, xa, xb)", f(theta.copy(), xa.copy(), xb.copy()), (12,))
+        except AnswerError as err:
+            return [str(err)]
+        except Exception as exc:
+            return [f"`rigid_rotation` raised {type(exc).__name__}: {exc}"]
+        if not values:
+            return []
+        # a rigid rotation by θ: both nodes turn by θ, and the nodes' displacements differ by θ × (xb − xa)
+        rigid = _close(u[3:6], theta) and _close(u[9:], theta) and _close(u[6:9] - u[:3], np.cross(theta, xb - xa))
+        if rigid:
+            continue
+        if _close(u[6:9] - u[:3], np.cross(xb - xa, theta)):
+            out.append("`rigid_rotation` has the cross product the wrong way round: u = θ × x")
+        elif _close(u[3:6], 0) and _close(u[9:], 0):
+            out.append("`rigid_rotation` leaves the nodal rotations at zero: in a rigid rotation every node "
+                       "turns by θ too")
+        elif _close(u[6:], np.tile(theta, 2)):
+            out.append("`rigid_rotation` orders the DOFs wrongly: node by node, (u_a, θ_a, u_b, θ_b)")
+        else:
+            out.append("`rigid_rotation` is not rigid: K u is not zero; u(x) = a + θ × x, with θ at both nodes")
+        break
+    if not values:
+        return []
+    sec = B.circle_section(0.3)
+    w = np.linalg.eigvalsh(B.beam3e(np.zeros(3), np.array([1.0, 2.0, 2.0]), E_BONE, E_BONE / 2.6, sec["A"],
+                                    sec["I"], sec["I"], sec["J"]))
+    ref = int(np.sum(np.abs(w) < 1e-10 * w.max()))
+    if n0 == ref:
+        pass
+    elif n0 == 3:
+        out.append("`zero_modes` counts the three translations only: the three small rotations strain nothing too")
+    elif n0 == 0:
+        out.append("`zero_modes` is 0: eigvalsh never returns exact zeros, count the eigenvalues below 1e-10 of "
+                   "the largest")
+    else:
+        out.append("`zero_modes` is not the number of eigenvalues of beam3e below 1e-10 of the largest")
+    return out
+
+
+# --- chapter 10: many femurs ----------------------------------------------------------------------
+
+#: exercise 10.1's levels of the lazy zone's low end (strain)
+LAZY_LOWS_10_1 = (900e-6, 1000e-6, 1100e-6)
+
+
+@_exercise("10.1", 2, "study_lazy (the study as a dict: the quick femur, lazy_zone_low at 900, 1000 and 1100 µε, "
+           "collecting effective_bars), runs_lazy (its number of runs), low_end_limit (strain: the value the "
+           "lazy zone's low end must stay below)", ("study_lazy", "runs_lazy", "low_end_limit"))
+def _ex_10_1(ns, values):
+    from ...pipeline.study import StudyError, parse_study
+
+    d = ns["study_lazy"]
+    runs, limit = _array("runs_lazy", ns["runs_lazy"], ()), _array("low_end_limit", ns["low_end_limit"], ())
+    if not isinstance(d, Mapping):
+        return ["`study_lazy` should be a dict with the tables base, factors and outputs"]
+    if not values:
+        return []
+    out = []
+    try:
+        study = parse_study(dict(d), source="study_lazy")
+    except StudyError as err:
+        low = np.atleast_1d(np.asarray(d.get("factors", {}).get("lazy_zone_low", [0.0]), dtype=float))
+        if np.any(low > 1):
+            out.append("`study_lazy` gives the zone in µε: the study takes strains, 900e-6, not 900")
+        else:
+            out.append(f"`study_lazy` is refused by parse_study: {err}")
+        study = None
+    if study is not None:
+        low = study.factors.get("lazy_zone_low")
+        if low is None or not _close(np.sort(np.asarray(low, float)), np.array(LAZY_LOWS_10_1)):
+            out.append("`study_lazy` does not vary lazy_zone_low over 900e-6, 1000e-6 and 1100e-6 alone")
+        elif len(study.factors) != 1:
+            out.append("`study_lazy` varies other factors too: only lazy_zone_low")
+        if not study.base.get("quick"):
+            out.append("`study_lazy` is not on the quick femur: base = {\"quick\": True}")
+        if "effective_bars" not in study.outputs:
+            out.append("`study_lazy` does not collect effective_bars")
+    ref_runs = len(parse_study({"base": {"quick": True}, "factors": {"lazy_zone_low": list(LAZY_LOWS_10_1)},
+                                "outputs": {"collect": ["effective_bars"]}}).runs)
+    if runs != ref_runs:
+        out.append("`runs_lazy` is not len(parse_study(study_lazy).runs): one factor at three values")
+    target, high = PAPER.mechanostat.target_strain, PAPER.mechanostat.lazy_zone[1]
+    if _close(limit, target):
+        pass
+    elif _close(limit, target * 1e6):
+        out.append("`low_end_limit` is in µε: give it as a strain")
+    elif _close(limit, high):
+        out.append("`low_end_limit` is the zone's high end: the low end must stay below the target strain, "
+                   "which must lie inside the lazy zone")
+    else:
+        out.append("`low_end_limit` is not the strain the refusal of 1300e-6 names: the target must lie inside "
+                   "the lazy zone")
+    return out
+
+
+def _study_rows(key, ns):
+    rows = ns.get("rows")
+    if not isinstance(rows, (list, tuple)) or not rows or not isinstance(rows[0], Mapping):
+        raise AnswerError(f"Exercise {key}: `rows` is not the chapter's study table: run the chapter from the top "
+                          "(rows = read_table(OUT / \"table.csv\")) before the exercise")
+    return rows
+
+
+#: the factors of the chapter's study, in the order of its sensitivity table
+STUDY_FACTORS = ("mode_1", "target_strain")
+
+
+@_exercise("10.2", 2, "beta_by_hand (shape (2,): the standardised regression coefficients of "
+           "trabecular_volume_mm3 on mode_1 and target_strain, in that order)", ("beta_by_hand",))
+def _ex_10_2(ns, values):
+    from ...pipeline.study import standardised_regression
+
+    beta = _array("beta_by_hand", ns["beta_by_hand"], (2,))
+    if not values:
+        return []
+    rows, output = _study_rows("10.2", ns), "trabecular_volume_mm3"
+    src = {s["factor"]: s["src"] for s in standardised_regression(rows, list(STUDY_FACTORS), [output])}
+    ref = np.array([src[f] for f in STUDY_FACTORS])
+    if _close(beta, ref):
+        return []
+    done = [r for r in rows if r.get("state") == "done"]
+    X = np.array([[float(r[f]) for f in STUDY_FACTORS] for r in done])
+    y = np.array([float(r[output]) for r in done])
+    zx = (X - X.mean(0)) / X.std(0)
+    if _close(beta, ref[::-1]):
+        return ["`beta_by_hand` is in the wrong order: mode_1 first, then target_strain"]
+    if _close(beta, np.linalg.lstsq(zx, y - y.mean(), rcond=None)[0]):
+        return ["`beta_by_hand` standardises the factors only: divide the output by its SD too"]
+    raw = np.linalg.lstsq(np.column_stack([X, np.ones(len(X))]), y, rcond=None)[0][:2]
+    if _close(beta, raw) or _close(beta, np.linalg.lstsq(X, y, rcond=None)[0]):
+        return ["`beta_by_hand` is the regression on the raw columns: standardise each column, (v − mean)/SD"]
+    return ["`beta_by_hand` is not np.linalg.lstsq of the standardised output on the standardised factors"]
+
+
+@_exercise("10.3", 2, "volume_change_pct (%: the change of the mean trabecular volume from mode 1 at −2 SD to +2 SD), "
+           "larger_angle_level (the mode-1 level, −2.0 or 2.0, whose femur has the larger neck-shaft angle)",
+           ("volume_change_pct", "larger_angle_level"))
+def _ex_10_3(ns, values):
+    change, level = _array("volume_change_pct", ns["volume_change_pct"], ()), _array(
+        "larger_angle_level", ns["larger_angle_level"], ())
+    if not values:
+        return []
+    rows = _study_rows("10.3", ns)
+
+    def mean(key, lv):
+        return np.mean([float(r[key]) for r in rows if float(r["mode_1"]) == lv])
+
+    v_lo, v_hi = mean("trabecular_volume_mm3", -2.0), mean("trabecular_volume_mm3", 2.0)
+    ref = 100 * (v_hi / v_lo - 1)
+    out = []
+    if _close(change, ref):
+        pass
+    elif _close(change, ref / 100):
+        out.append("`volume_change_pct` is a fraction: give it in per cent")
+    elif _close(change, 100 * (v_lo / v_hi - 1)):
+        out.append("`volume_change_pct` goes from +2 SD to −2 SD: divide the mean at +2 SD by the mean at −2 SD")
+    elif _close(change, 100 * v_hi / v_lo):
+        out.append("`volume_change_pct` is the ratio in per cent, not the change: subtract 1 before the 100")
+    else:
+        out.append("`volume_change_pct` is not 100·(mean at +2 SD / mean at −2 SD − 1) of trabecular_volume_mm3, "
+                   "averaged over the target strains")
+    ref_level = 2.0 if mean("neck_shaft_angle", 2.0) > mean("neck_shaft_angle", -2.0) else -2.0
+    if level != ref_level:
+        out.append("`larger_angle_level` is not the level whose rows have the larger mean neck_shaft_angle")
+    return out
+
+
+# --- chapter 11: the femur after a hip replacement ---------------------------------------------------
+
+#: the shaft tube of chapter 11's first section: E (MPa), the cortical tube's and the stem's areas (mm²)
+SHAFT_TUBE = dict(E_bone=18000.0, A_bone=np.pi * (14.0**2 - 8.0**2), A_stem=np.pi * 6.0**2)
+
+
+@_exercise("11.1", 2, "E_80 (MPa: the stem modulus that leaves the bone of the shaft tube 80 % of the load)",
+           ("E_80",))
+def _ex_11_1(ns, values):
+    from scipy.optimize import brentq
+
+    from ...results.shielding import bone_share
+
+    got = _array("E_80", ns["E_80"], ())
+    if not values:
+        return []
+    Eb, Ab, As = SHAFT_TUBE["E_bone"], SHAFT_TUBE["A_bone"], SHAFT_TUBE["A_stem"]
+
+    def modulus(share):
+        return brentq(lambda E: bone_share(Eb * Ab, E * As) - share, 1.0, 1e8, xtol=1e-9, rtol=1e-14)
+
+    ref = modulus(0.8)
+    if _close(got, ref):
+        return []
+    if _close(got, modulus(0.2)):
+        return ["`E_80` leaves the stem 80 % of the load: the bone keeps k_b/(k_b + k_s) = 0.8"]
+    if _close(got, ref / 1000):
+        return ["`E_80` is in GPa: give it in MPa, as E_bone is"]
+    if _close(got, 0.25 * Eb * As / Ab):
+        return ["`E_80` has the areas upside down: E_s = 0.25 E_b A_b/A_s"]
+    if _close(got, 0.25 * Eb):
+        return ["`E_80` leaves out the areas: the springs' stiffnesses are E·A/L, and the stem is thinner"]
+    return ["`E_80` is not the modulus at which bone_share(E_bone·A_bone, E·A_stem) is 0.8"]
+
+
+#: the Gruen zones of each side: lateral (towards the greater trochanter) and medial (with the calcar)
+LATERAL, MEDIAL = (1, 2, 3), (5, 6, 7)
+
+
+@_exercise("11.2", 2, "loss_lateral, loss_medial (mm³: intact minus operated bone of zones 1–3 and of zones 5–7, "
+           "positive for a loss), change_lateral_pct, change_medial_pct (%: 100·(operated − intact)/intact of "
+           "each side)", ("loss_lateral", "loss_medial", "change_lateral_pct", "change_medial_pct"))
+def _ex_11_2(ns, values):
+    names = EXERCISES["11.2"].names
+    got = {n: _array(n, ns[n], ()) for n in names}
+    if not values:
+        return []
+    table = ns.get("table")
+    if not isinstance(table, Mapping) or not all(z in table for z in LATERAL + MEDIAL):
+        raise AnswerError("Exercise 11.2: `table` is not the chapter's Gruen-zone table: run the chapter from the "
+                          "top (table = run[\"table\"]) before the exercise")
+
+    def side(zones, part="total"):
+        i = sum(table[z][part]["intact"] for z in zones)
+        return i, sum(table[z][part]["operated"] for z in zones)
+
+    out = []
+    for name, zones, other in (("lateral", LATERAL, MEDIAL), ("medial", MEDIAL, LATERAL)):
+        i, o = side(zones)
+        loss, pct = got[f"loss_{name}"], got[f"change_{name}_pct"]
+        if _close(loss, i - o):
+            pass
+        elif _close(loss, o - i):
+            out.append(f"`loss_{name}` has the wrong sign: a loss is intact minus operated, a positive number")
+        elif _close(loss, np.subtract(*side(other))):
+            out.append(f"`loss_{name}` is the other side's: zones 1–3 are lateral, 5–7 medial (zone 7 the calcar)")
+        elif _close(loss, np.subtract(*side(zones, "trabecular"))) or _close(loss, np.subtract(*side(zones,
+                                                                                                       "cortical"))):
+            out.append(f"`loss_{name}` counts one kind of bone: add trabecular and cortical, the 'total' column")
+        else:
+            out.append(f"`loss_{name}` is not Σ intact − Σ operated of the 'total' bone in zones "
+                       f"{zones[0]}–{zones[-1]}")
+        ref = 100 * (o - i) / i
+        if _close(pct, ref):
+            pass
+        elif _close(pct, -ref):
+            out.append(f"`change_{name}_pct` has the wrong sign: a change is operated minus intact, negative "
+                       "for a loss")
+        elif _close(pct, ref / 100):
+            out.append(f"`change_{name}_pct` is a fraction: give it in per cent")
+        elif _close(np.abs(pct), np.abs(100 * (o - i) / o)):
+            out.append(f"`change_{name}_pct` divides by the operated bone: a change is a share of the bone that "
+                       "was there, the intact")
+        elif _close(pct, 100 * np.subtract(*side(other)[::-1]) / side(other)[0]):
+            out.append(f"`change_{name}_pct` is the other side's: zones 1–3 are lateral, 5–7 medial")
+        else:
+            out.append(f"`change_{name}_pct` is not 100·(operated − intact)/intact of zones {zones[0]}–{zones[-1]}")
+    return out
+
+
 #: The graded exercises by key, in the order of the chapters (read-only)
 EXERCISES: Mapping[str, Exercise] = MappingProxyType(dict(sorted(
     ((f.exercise.key, f.exercise) for f in list(globals().values()) if isinstance(getattr(f, "exercise", None), Exercise)),
