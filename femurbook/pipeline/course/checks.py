@@ -1369,8 +1369,9 @@ def _ex_8_1(ns, values):
     for name, got, ref in (("stimulus_max", mx, ref_max), ("stimulus_daily", daily, ref_daily)):
         if _close(got, ref):
             continue
-        if _close(got, ref * 1e6):
-            out.append(f"`{name}` is in µε: give it as a strain ({ref:.3g}), as combine_strains returns it")
+        if _close(np.abs(got), abs(ref) * 1e6, rtol=1e-2):        # 1 %: a number read off a print in µε
+            out.append(f"`{name}` is in µε: give it as a strain, as combine_strains returns it"
+                       + ("" if np.sign(got) == np.sign(ref) else ", with its sign"))
         elif _close(got, -ref):
             out.append(f"`{name}` has the wrong sign: the stimulus keeps the sign of the case that "
                        + ("has the largest magnitude, sit-to-stand (tension)" if name == "stimulus_max"
@@ -1570,7 +1571,7 @@ def _ex_9_2(ns, values):
             continue
         if _close(u[6:9] - u[:3], np.cross(xb - xa, theta)):
             out.append("`rigid_rotation` has the cross product the wrong way round: u = θ × x")
-        elif _close(u[3:6], 0) and _close(u[9:], 0):
+        elif not np.any(u[3:6]) and not np.any(u[9:]):
             out.append("`rigid_rotation` leaves the nodal rotations at zero: in a rigid rotation every node "
                        "turns by θ too")
         elif _close(u[6:], np.tile(theta, 2)):
