@@ -1,9 +1,9 @@
-"""The graded exercises of chapters 8-11: each solution by hand passes, a blank answer is named, and
+"""The graded exercises of chapters 8-11 and exercise 3.5: each solution by hand passes, a blank answer is named, and
 each common mistake, made in the test, gets its sentence.
 
 The references of the checks are held against hand calculations: the daily stimulus
 900·((6000 + 50·2⁴)/6050)^¼ µε, the reactions −ΣF of Table 1, the cantilever's 4PL/(Eπr³), the
-rigid motion u = θ × x, the bone's share k_b/(k_b + k_s), sums of a Gruen-zone table, and the
+rigid motion u = θ × x, the bone beside an insert N/(Eεt) − E_sA_s/E, the bone's share k_b/(k_b + k_s), sums of a Gruen-zone table, and the
 standardised coefficients of a balanced two-factor design (its correlation coefficients). The
 cosine-law contact of exercise 8.2 is written out in the test on a sphere of surface nodes. The
 studies of chapter 10 are tables made up here, the zone table of chapter 11 too: the checks read
@@ -27,7 +27,7 @@ def _message(key, ns):
     return str(err.value)
 
 
-LATE = {"08-loads-and-supports": ("8.1", "8.2", "8.3"), "09-beams": ("9.1", "9.2"),
+LATE = {"03-crane": ("3.1", "3.2", "3.3", "3.4", "3.5"), "08-loads-and-supports": ("8.1", "8.2", "8.3"), "09-beams": ("9.1", "9.2"),
         "10-many-femurs": ("10.1", "10.2", "10.3"), "11-hip-replacement": ("11.1", "11.2")}
 
 
@@ -296,3 +296,24 @@ def test_11_2_without_the_chapter_s_table_is_named():
     h = _hand_11_2()
     del h["table"]
     assert "not the chapter's Gruen-zone table" in _message("11.2", h)
+
+
+# --- chapter 3: exercise 3.5 --------------------------------------------------------------------
+
+def test_3_5_the_pair_by_hand_passes_a_solve_and_its_mistakes_are_named():
+    from femurbook import Structure
+
+    E, N, K = 18000.0, 100.0, 40000.0
+    area = N / (E * TARGET) - K / E                      # Solution 3.5: the insert takes away E_sA_s/E
+    pair = Structure(np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 0.0]]))    # the bone 0-1, the insert 0-2-1
+    pair.add_bars([[0, 1], [0, 2], [2, 1]], area=[E * area, K, K], E=1.0)
+    pair.fix([0], "x y")
+    pair.fix([1, 2], "y")
+    pair.add_load([1], [N, 0.0])
+    assert np.isclose(pair.solve().bar_strain[0], TARGET, rtol=1e-9)     # fully stressed at εt
+    right = dict(area_left=area, stiffness_no_bone=N / TARGET)
+    check("3.5", right)
+    assert "adds the insert's area" in _message("3.5", dict(right, area_left=N / (E * TARGET) + K / E))
+    assert "it is a stiffness in N" in _message("3.5", dict(right, area_left=N / (E * TARGET) - K))
+    assert "is an area" in _message("3.5", dict(right, stiffness_no_bone=N / (TARGET * E)))
+    assert "`area_left` is not defined" in _message("3.5", {})

@@ -690,6 +690,46 @@ def _ex_3_4(ns, values):
     return out
 
 
+#: exercise 3.5's pair: the bone bar's force N (N) and the insert's stiffness E_s A_s (N)
+PAIR_35 = dict(N=100.0, EsAs=40000.0)
+
+
+@_exercise("3.5", 2, "area_left (mm²: the fully stressed bone area beside an insert of E_sA_s = 40,000 N, the pair "
+           "carrying N = 100 N), stiffness_no_bone (N: the smallest E_sA_s that leaves no bone beside that bar)",
+           ("area_left", "stiffness_no_bone"))
+def _ex_3_5(ns, values):
+    area, stiff = _array("area_left", ns["area_left"], ()), _array("stiffness_no_bone", ns["stiffness_no_bone"], ())
+    if not values:
+        return []
+    N, K, E = PAIR_35["N"], PAIR_35["EsAs"], E_BONE
+    # one strain for the pair: N = (E A_b + E_s A_s) εt, so the insert takes away the area E_s A_s/E
+    ref, ref_k = N / (E * TARGET) - K / E, N / TARGET
+    out = []
+    if _close(area, ref):
+        pass
+    elif _close(area, N / (E * TARGET) + K / E):
+        out.append("`area_left` adds the insert's area: the insert carries part of N, so it takes bone away, "
+                   "A_b = N/(E εt) − E_sA_s/E")
+    elif _close(area, N / (E * TARGET) - K):
+        out.append("`area_left` subtracts E_sA_s itself: it is a stiffness in N, the area it replaces is E_sA_s/E")
+    elif _close(area, N / (E * TARGET)):
+        out.append("`area_left` is the bar without the insert: the pair shares the strain, and the insert "
+                   "carries E_sA_s·εt of N")
+    elif _close(area, N / (E * TARGET * 1e6) - K / E):
+        out.append("`area_left` uses the target in µε: εt is 1250e-6")
+    else:
+        out.append("`area_left` is not N/(E εt) − E_sA_s/E")
+    if _close(stiff, ref_k):
+        pass
+    elif _close(stiff, ref_k / E):
+        out.append("`stiffness_no_bone` is an area: give the stiffness E_sA_s in N, N/εt")
+    elif _close(stiff, ref_k * 1e-6):
+        out.append("`stiffness_no_bone` uses the target in µε: εt is 1250e-6")
+    else:
+        out.append("`stiffness_no_bone` is not the E_sA_s at which the bone area N/(E εt) − E_sA_s/E reaches zero")
+    return out
+
+
 # --- chapter 2: the shells ------------------------------------------------------------------------
 
 def end_loaded_strip(t, E=1000.0, m=2.0, load="moment") -> np.ndarray:
