@@ -317,3 +317,58 @@ def test_3_5_the_pair_by_hand_passes_a_solve_and_its_mistakes_are_named():
     assert "it is a stiffness in N" in _message("3.5", dict(right, area_left=N / (E * TARGET) - K))
     assert "is an area" in _message("3.5", dict(right, stiffness_no_bone=N / (TARGET * E)))
     assert "`area_left` is not defined" in _message("3.5", {})
+
+
+def test_more_mistakes_of_chapters_8_and_9_are_named():
+    from femurbook.femur.loadcases import BODY_WEIGHT
+
+    carried = np.array([92.0, 0.0, 1895.0])
+    assert "in body weights" in _message("8.3", dict(reactions_no_knee=carried / BODY_WEIGHT))
+    model = _sphere()
+    counts, largest = _hand_8_2(model)
+    mean_share = np.hypot(520.0, 2445.0) / counts
+    assert "mean share" in _message("8.2", dict(model=model, nodes_by_angle=counts, largest_by_angle=mean_share))
+    beam = 4 * P9 * L9 / (E9 * np.pi * R9**3)
+    assert "not at the diameter" in _message("9.1", dict(_hand_9_1(), strain_beam=2 * beam))
+    assert "`zone_max` is not the zone of 1,800 µε" in _message("8.1", dict(_hand_8_1(), zone_max="lazy"))
+
+
+# --- one chapter through nbgrader: the instructor edition, the blank one, one with mistakes ---------
+
+@pytest.mark.slow
+def test_chapter_9_is_graded_through_nbgrader(tmp_path):
+    """Builds and grades chapter 9 (three executions of the chapter: several minutes)."""
+    import csv
+
+    import nbformat
+
+    import femurbook.cli as cli
+
+    course, subs, grades = tmp_path / "course", tmp_path / "submissions", tmp_path / "grades"
+    assert cli.main(["course", "build", str(course), "--chapters", "09", "--timeout", "900"]) == 0
+    source = nbformat.read(str(course / "source/09-beams/09-beams.ipynb"), as_version=4)
+    release = nbformat.read(str(course / "release/09-beams/09-beams.ipynb"), as_version=4)
+    mistakes = nbformat.from_dict(release)
+    answers = {"9.1": "E, P, L, r = 18000.0, 0.01, 4.0, 0.1\nstrain_bar = 0.0\n"
+                      "strain_beam = 4 * P * L / (E * np.pi * r**3) * 1e6\n"
+                      "r_needed = r * (4 * P * L / (E * np.pi * r**3) / 1250e-6) ** 0.5",
+               "9.2": "zero_modes = 3\n\ndef rigid_rotation(theta, xa, xb):\n"
+                      "    return np.concatenate([np.cross(theta, xa), np.zeros(3), np.cross(theta, xb), np.zeros(3)])"}
+    for cell in mistakes.cells:
+        for key, text in answers.items():
+            if "answer" in cell.metadata.get("tags", []) and f"Exercise {key}," in cell.source:
+                cell.source = cell.source.replace("# YOUR CODE HERE", text)
+    for student, nb in (("instructor", source), ("blank", release), ("mistakes", mistakes)):
+        (subs / student).mkdir(parents=True)
+        nbformat.write(nb, str(subs / student / "09-beams.ipynb"))
+    assert cli.main(["course", "grade", str(subs), "--out", str(grades), "--course", str(course),
+                     "--timeout", "900", "--jobs", "2"]) == 0
+    with open(grades / "grades.csv") as f:
+        rows = {r["student"]: r for r in csv.DictReader(f)}
+    assert (rows["instructor"]["9.1"], rows["instructor"]["9.2"], rows["instructor"]["total"]) == ("2", "2", "4")
+    assert (rows["blank"]["9.1"], rows["blank"]["9.2"], rows["blank"]["total"]) == ("0", "0", "0")
+    assert "`strain_bar` is not defined" in (grades / "feedback" / "blank.html").read_text()
+    assert (rows["mistakes"]["9.1"], rows["mistakes"]["9.2"]) == ("0", "0")
+    page = (grades / "feedback" / "mistakes.html").read_text()
+    for words in ("`strain_beam` is in µε", "take the cube root", "three translations only", "nodal rotations at zero"):
+        assert words in page, words
