@@ -372,3 +372,10 @@ def test_chapter_9_is_graded_through_nbgrader(tmp_path):
     page = (grades / "feedback" / "mistakes.html").read_text()
     for words in ("`strain_beam` is in µε", "take the cube root", "three translations only", "nodal rotations at zero"):
         assert words in page, words
+
+
+def test_a_study_or_table_the_checks_cannot_read_is_named():
+    right = dict(study_lazy=_study_10_1(), runs_lazy=3, low_end_limit=1250e-6)
+    assert "study_lazy" in _message("10.1", dict(right, study_lazy={"factors": [1, 2], "outputs": 3}))
+    few = _rows()[:2]                                  # one level of mode 1: it cannot be ranked
+    assert "too few finished runs" in _message("10.2", dict(rows=few, beta_by_hand=[0.5, 0.5]))

@@ -1659,11 +1659,20 @@ def _ex_10_1(ns, values):
     try:
         study = parse_study(dict(d), source="study_lazy")
     except StudyError as err:
-        low = np.atleast_1d(np.asarray(d.get("factors", {}).get("lazy_zone_low", [0.0]), dtype=float))
-        if np.any(low > 1):
+        factors = d.get("factors")
+        low = factors.get("lazy_zone_low", [0.0]) if isinstance(factors, Mapping) else [0.0]
+        try:
+            micro = bool(np.any(np.asarray(low, dtype=float) > 1))
+        except (TypeError, ValueError):
+            micro = False
+        if micro:
             out.append("`study_lazy` gives the zone in µε: the study takes strains, 900e-6, not 900")
         else:
             out.append(f"`study_lazy` is refused by parse_study: {err}")
+        study = None
+    except Exception as exc:                     # a dict parse_study cannot read at all
+        out.append(f"`study_lazy` is not a study parse_study can read ({type(exc).__name__}: {exc}): give the "
+                   "tables base, factors and outputs as dicts")
         study = None
     if study is not None:
         low = study.factors.get("lazy_zone_low")
@@ -1715,6 +1724,9 @@ def _ex_10_2(ns, values):
         return []
     rows, output = _study_rows("10.2", ns), "trabecular_volume_mm3"
     src = {s["factor"]: s["src"] for s in standardised_regression(rows, list(STUDY_FACTORS), [output])}
+    if set(src) != set(STUDY_FACTORS):
+        raise AnswerError("Exercise 10.2: `rows` holds too few finished runs to rank both factors: run the "
+                          "chapter's study to the end before the exercise")
     ref = np.array([src[f] for f in STUDY_FACTORS])
     if _close(beta, ref):
         return []
