@@ -1,13 +1,14 @@
-"""The graded exercises of chapters 8-11 and exercise 3.5: each solution by hand passes, a blank answer is named, and
-each common mistake, made in the test, gets its sentence.
+"""The graded exercises of chapters 8-11 and exercise 3.5: each solution by hand passes, a blank
+answer is named, and each common mistake, made in the test, gets its sentence.
 
 The references of the checks are held against hand calculations: the daily stimulus
 900·((6000 + 50·2⁴)/6050)^¼ µε, the reactions −ΣF of Table 1, the cantilever's 4PL/(Eπr³), the
-rigid motion u = θ × x, the bone beside an insert N/(Eεt) − E_sA_s/E, the bone's share k_b/(k_b + k_s), sums of a Gruen-zone table, and the
-standardised coefficients of a balanced two-factor design (its correlation coefficients). The
-cosine-law contact of exercise 8.2 is written out in the test on a sphere of surface nodes. The
-studies of chapter 10 are tables made up here, the zone table of chapter 11 too: the checks read
-the chapter's own table, whatever it holds.
+rigid motion u = θ × x, the bone beside an insert N/(Eεt) − E_sA_s/E, the bone's share
+k_b/(k_b + k_s), sums of a Gruen-zone table, and the standardised coefficients of a balanced
+two-factor design (its correlation coefficients). The cosine-law contact of exercise 8.2 is
+written out in the test on a sphere of surface nodes. The studies of chapter 10 are tables made
+up here, the zone table of chapter 11 too: the checks read the chapter's own table, whatever it
+holds. One chapter, 9, is built and graded through nbgrader (slow).
 """
 from types import SimpleNamespace
 

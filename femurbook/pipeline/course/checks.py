@@ -5,7 +5,9 @@ named answer from that namespace, computes the reference with the package at gra
 same ``Structure``, ``update_bar_radius`` and ``adapt`` the chapter teaches), and raises
 :class:`AnswerError` with one sentence per failed part saying what to look at: the common
 mistakes (a radius scaled like an area, a size not snapped to a section, a strain in µε, the sign
-of compression, a missing support) are recognised by the number they produce. Tolerances are
+of compression, a missing support, a force in body weights, Gruen zones numbered the wrong way)
+are recognised by the number they produce. The checks of the later chapters read what the chapter
+computed (its quick femur model, its study table, its Gruen-zone table), never a new long run. Tolerances are
 relative, loose enough for any correct method on any machine (round-off is below 1e-12) and
 tight enough that none of the mistakes passes.
 
@@ -1744,8 +1746,8 @@ def _ex_10_2(ns, values):
     return ["`beta_by_hand` is not np.linalg.lstsq of the standardised output on the standardised factors"]
 
 
-@_exercise("10.3", 2, "volume_change_pct (%: the change of the mean trabecular volume from mode 1 at −2 SD to +2 SD), "
-           "larger_angle_level (the mode-1 level, −2.0 or 2.0, whose femur has the larger neck-shaft angle)",
+@_exercise("10.3", 2, "volume_change_pct (%: the change of the mean trabecular volume from mode 1 at −2 SD to "
+           "+2 SD), larger_angle_level (the mode-1 level, −2.0 or 2.0, whose femur has the larger neck-shaft angle)",
            ("volume_change_pct", "larger_angle_level"))
 def _ex_10_3(ns, values):
     change, level = _array("volume_change_pct", ns["volume_change_pct"], ()), _array(
@@ -1863,7 +1865,8 @@ def _ex_11_2(ns, values):
         elif _close(pct, 100 * np.subtract(*side(other)[::-1]) / side(other)[0]):
             out.append(f"`change_{name}_pct` is the other side's: zones 1–3 are lateral, 5–7 medial")
         else:
-            out.append(f"`change_{name}_pct` is not 100·(operated − intact)/intact of zones {zones[0]}–{zones[-1]}")
+            out.append(f"`change_{name}_pct` is not 100·(operated − intact)/intact of zones "
+                       f"{zones[0]}–{zones[-1]}")
     return out
 
 
