@@ -7,9 +7,9 @@ same ``Structure``, ``update_bar_radius`` and ``adapt`` the chapter teaches), an
 mistakes (a radius scaled like an area, a size not snapped to a section, a strain in µε, the sign
 of compression, a missing support, a force in body weights, Gruen zones numbered the wrong way)
 are recognised by the number they produce. The checks of the later chapters read what the chapter
-computed (its quick femur model, its study table, its Gruen-zone table), never a new long run. Tolerances are
-relative, loose enough for any correct method on any machine (round-off is below 1e-12) and
-tight enough that none of the mistakes passes.
+computed (its quick femur model, its study table, its Gruen-zone table), never a new long run.
+Tolerances are relative, loose enough for any correct method on any machine (round-off is below
+1e-12) and tight enough that none of the mistakes passes.
 
 ``check(key, ns, values=False)`` only checks that the answer exists and has the right type and
 shape (the visible test of the student edition); the values are the hidden test.
