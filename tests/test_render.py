@@ -319,3 +319,48 @@ def test_groups_needs_the_strains(gl):
             sc.set_state(np.array([10]))
     with pytest.raises(FemurbookError, match="colour must be 'radius' or 'sign'"):
         scene.Scene(nodes, np.array([[0, 1]]), view="coronal", colour="tension", window_size=SIZE)
+
+
+# ------------------------------------------------------------------ text as the reader sees it
+def test_font_size_keeps_text_at_its_shown_height():
+    """By hand: a picture twice as wide as it is shown needs text twice as large; one shown at
+    its own size or larger (not enlarged by the page) keeps the shown size."""
+    assert scene.font_size(1600, 800, 12) == 24
+    assert scene.font_size(1920, 800, 12) == 29   # 12 * 2.4 = 28.8, rounded up
+    assert scene.font_size(800, 800, 12) == scene.font_size(400, 800, 12) == 12
+    assert scene.font_size(900, 760, 16) == 19    # 16 * 900 / 760 = 18.9
+    with pytest.raises(FemurbookError, match="positive px"):
+        scene.font_size(0, 800)
+
+
+def _black_runs(img):
+    """(first row, height) of each run of rows holding black text pixels, top to bottom."""
+    rows = np.flatnonzero(np.all(img < 40, axis=2).any(axis=1))
+    if not len(rows):
+        return []
+    breaks = np.flatnonzero(np.diff(rows) > 1)
+    starts, ends = np.r_[rows[0], rows[breaks + 1]], np.r_[rows[breaks], rows[-1]]
+    return list(zip(starts, ends - starts + 1))
+
+
+@pytest.mark.parametrize("picture_width", [320, 640])
+def test_colour_bar_labels_are_legible_as_shown(gl, toy_run, picture_width):
+    """The cortex colour bar's labels (digits, black) measured in the picture: shown 160 px wide,
+    a 320 px picture is halved and a 640 px one quartered, and the digits are still at least
+    0.6 of the 12 px label size high (a digit is about 0.7 of its font size), so the text of the
+    wider picture is twice as tall in its own pixels."""
+    model, result = toy_run
+    with scene.Scene(model.nodes, model.bars, model.shells, model.landmarks, view="anterior", region="whole",
+                     window_size=(320, 400), picture_width=picture_width, shown_width=160,
+                     params=result.params) as sc:
+        img = sc.set_state(result.bar_sections[-1], result.shell_sections[-1]).image()
+        key = int(np.ceil(sc._key_height())) + 8
+    label_px = scene.font_size(picture_width, 160, scene.LABEL_TEXT)
+    assert label_px == 12 * picture_width // 160
+    bottom = img[-key:]                             # the cortex bar: bar, its digits, its title
+    runs = _black_runs(bottom[:, :int(0.97 * 320)])
+    assert len(runs) >= 2, runs                     # the digits, then the title below them
+    digits = runs[0][1]
+    shown = digits * 160 / picture_width
+    assert shown >= 0.6 * scene.LABEL_TEXT, (digits, shown)
+    assert 0.55 * label_px <= digits <= 0.85 * label_px, (digits, label_px)

@@ -44,9 +44,12 @@ def render(nodes, bars, bar_sections, shells=None, shell_sections=None, landmark
            views=("anterior", "medial", "coronal", "head"), path=None, panel=(480, 600), **scene_kw) -> np.ndarray:
     """The state given by its section indices, seen in ``views`` side by side; returns the
     image (height, width, 3) and writes it to ``path`` (PNG) if given. ``scene_kw`` go to
-    :class:`Scene` (region, cut, width, loads, fixed, minimum, params, ...)."""
+    :class:`Scene` (region, cut, width, loads, fixed, minimum, params, ...); the text is sized
+    for the whole picture shown ``shown_width`` px wide (:func:`~femurbook.results.scene.font_size`)."""
     images = []
     titles = scene_kw.pop("titles", None)
+    scene_kw.setdefault("picture_width", len(views) * panel[0])
+    scene_kw.setdefault("text_lines", 1)
     # a window per view: drawing the views one after another in one cleared window measured
     # slower (benchmarks/results/output_cost.txt)
     for i, view in enumerate(views):
@@ -94,6 +97,7 @@ def groups(model, result, state=-1, path=None, *, width=GROUPS_SLAB, min_radius=
     scene_kw.setdefault("loads", loads_of(model))
     scene_kw.setdefault("fixed", getattr(model, "fixed", None))
     scene_kw.setdefault("title", "trabecular groups: a %g mm coronal slab, bars of r >= %g mm" % (width, min_radius))
+    scene_kw.setdefault("text_lines", 1)
     with Scene(model.nodes, model.bars, model.shells, getattr(model, "landmarks", {}), view="coronal", cut="slab",
                width=width, colour="sign", min_radius=min_radius, window_size=window_size, params=result.params,
                **scene_kw) as sc:

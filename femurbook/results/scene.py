@@ -54,8 +54,22 @@ SIGN_TIE = 1e-9
 SUPPORT_COLOUR = "#555555"
 FAINT_COLOUR = "#d4d4d4"
 TEXT_BAND = 50  # px at the top of a picture kept free for its title
-_SCALAR_BAR = dict(position_x=0.03, width=0.42, height=0.05, color="black", n_labels=3, title_font_size=14,
-                   label_font_size=12)
+#: The width (px) a picture is shown at: the book's text column, about 800 px.
+SHOWN_WIDTH = 800
+#: Text height (px) as a reader sees it: colour-bar labels at about 9 pt (12 px), colour-bar
+#: titles a little larger, a picture's title and its key in words larger still.
+LABEL_TEXT, BAR_TITLE_TEXT, TITLE_TEXT = 12, 13, 16
+_SCALAR_BAR = dict(color="black", n_labels=3, vertical=False)
+KEY_TITLE = "cortex thickness (mm)"   # the longer colour-bar title: both bars are as wide as it
+
+
+def font_size(picture_width, shown_width=SHOWN_WIDTH, shown=LABEL_TEXT) -> int:
+    """The font size (px of the picture) of text that is ``shown`` px high when the picture,
+    ``picture_width`` px wide, is shown ``shown_width`` px wide. A picture narrower than that is
+    shown at its own size, not enlarged, so its text is ``shown`` px."""
+    if not (np.isfinite(picture_width) and picture_width > 0 and np.isfinite(shown_width) and shown_width > 0):
+        raise FemurbookError(f"picture and shown widths must be positive px, got {picture_width!r} and {shown_width!r}")
+    return int(np.ceil(shown * max(picture_width / shown_width, 1.0)))
 
 
 # ------------------------------------------------------------------ bars and cortex as PyVista meshes
@@ -161,9 +175,10 @@ def _keep(points, landmarks, region, cut, width):
     return keep
 
 
-def set_camera(plotter, view, bounds, text_band: int = TEXT_BAND):
-    """Parallel projection along the view, framing ``bounds`` below a band of ``text_band``
-    px at the top of the window that is kept for the title."""
+def set_camera(plotter, view, bounds, text_band: int = TEXT_BAND, key_band: int = 0):
+    """Parallel projection along the view, framing ``bounds`` between a band of ``text_band``
+    px at the top of the window that is kept for the title and one of ``key_band`` px at the
+    bottom kept for the colour bars."""
     if view not in VIEWS:
         raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
     direction, up = (np.asarray(x, float) for x in VIEWS[view])
@@ -173,8 +188,9 @@ def set_camera(plotter, view, bounds, text_band: int = TEXT_BAND):
     extent_right = 0.5 * float(np.abs(right) @ (hi - lo))
     w, h = plotter.window_size
     band = min(text_band / max(h, 1), 0.3)         # fraction of the height kept for the title
-    scale = 1.05 * max(extent_up / (1.0 - band), extent_right * h / max(w, 1))  # half the height seen, mm
-    focal = 0.5 * (lo + hi) + band * scale * up    # the object sits below the band
+    low = min(key_band / max(h, 1), 0.35)          # ... and for the colour bars
+    scale = 1.05 * max(extent_up / (1.0 - band - low), extent_right * h / max(w, 1))  # half the height seen, mm
+    focal = 0.5 * (lo + hi) + (band - low) * scale * up    # the object sits between the bands
     size = float(np.linalg.norm(hi - lo))
     plotter.camera_position = [tuple(focal + 2.5 * size * direction), tuple(focal), tuple(up)]
     plotter.camera.parallel_projection = True
@@ -194,6 +210,10 @@ class Scene:
     force per node (3,) or (p, 3) N)} or None; ``fixed``: node ids of the supports or None;
     ``minimum``: "hide", "faint" or "tube" for bars at the minimum section; ``window_size``:
     (width, height) px; ``antialias``: 4x multisampling (slower in software OpenGL).
+    Text is sized for the reader: the scene is a panel of a picture ``picture_width`` px wide
+    (default: its own width) shown ``shown_width`` px wide (default :data:`SHOWN_WIDTH`), and
+    its colour-bar labels are then :data:`LABEL_TEXT` px high as shown (:func:`font_size`);
+    the top band keeps room for ``text_lines`` lines of title and state text.
     ``colour``: "radius" (bars coloured by radius, the cortex by thickness) or "sign" (bars in
     tension and in compression in two colours, the cortex grey: :meth:`set_state` then needs
     ``bar_strain``); ``min_radius`` (mm): only bars at least this thick are drawn.
@@ -202,7 +222,8 @@ class Scene:
     def __init__(self, nodes, bars, shells=None, landmarks=None, *, view="anterior", cut="default",
                  region="proximal", width=5.0, loads=None, fixed=None, params: AdaptationParameters = PAPER,
                  minimum="hide", window_size=(600, 720), cortex_opacity=1.0, scalar_bars=True, title=None,
-                 antialias=True, colour="radius", min_radius=None):
+                 antialias=True, colour="radius", min_radius=None, picture_width=None, shown_width=SHOWN_WIDTH,
+                 text_lines=2):
         self.pv = pyvista()
         if view not in VIEWS:
             raise FemurbookError(f"unknown view {view!r}; the views are {', '.join(VIEWS)}")
@@ -236,6 +257,9 @@ class Scene:
         theme.allow_empty_mesh = True
         theme.multi_samples = 4 if antialias else 0
         p = self.pv.Plotter(off_screen=True, window_size=tuple(int(v) for v in window_size), theme=theme)
+        wide = window_size[0] if picture_width is None else picture_width
+        self.fonts = {k: font_size(wide, shown_width, px) for k, px in
+                      (("label", LABEL_TEXT), ("bar_title", BAR_TITLE_TEXT), ("title", TITLE_TEXT))}
         p.set_background("white")
         self.plotter = p
         self._actors, self._meshes = {}, {}
@@ -251,7 +275,35 @@ class Scene:
             lo, hi = X.min(axis=0), X.max(axis=0)
         self.bounds = (lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
         self._static(loads, fixed)
-        set_camera(p, view, self.bounds)
+        self.text_band = int(np.ceil(max(text_lines, 1) * 1.25 * self.fonts["title"])) + 10
+        set_camera(p, view, self.bounds, text_band=self.text_band, key_band=self._key_band())
+
+    def _key_height(self) -> float:
+        """Height (px) of one colour bar: its title, the bar and its labels."""
+        return 1.4 * self.fonts["bar_title"] + self.fonts["label"] + 1.4 * self.fonts["label"]
+
+    def _key_band(self) -> int:
+        """Height (px) at the bottom of the picture kept for the colour bars or the key in words."""
+        if not self.scalar_bars:
+            return 0
+        if self.colour == "sign":
+            return int(np.ceil(3 * 1.25 * self.fonts["title"])) + 12
+        keys = 1 + (len(self.shells) > 0)
+        return int(np.ceil(keys * (self._key_height() + 6))) + 8
+
+    def _labels_below(self):
+        """Colour-bar labels under the bar, the title above it (VTK puts both above by default)."""
+        for bar in self.plotter.scalar_bars.values():
+            bar.SetTextPositionToPrecedeScalarBar()
+
+    def _bar_args(self, title, fmt, slot) -> dict:
+        """The scalar_bar_args of colour bar number ``slot`` from the bottom, sized for the reader."""
+        w, h = self.plotter.window_size
+        left = (1.2 * self.fonts["label"] + 6) / w             # half a label "0.0" fits left of the bar
+        width = min(0.96 - 2 * left, max(0.42, 0.62 * self.fonts["bar_title"] * len(KEY_TITLE) / w))
+        return dict(_SCALAR_BAR, title=title, fmt=fmt, width=width, height=self._key_height() / h, position_x=left,
+                    position_y=(8 + slot * (self._key_height() + 6)) / h,
+                    title_font_size=self.fonts["bar_title"], label_font_size=self.fonts["label"])
 
     def _static(self, loads, fixed):
         pv, p = self.pv, self.plotter
@@ -318,7 +370,7 @@ class Scene:
         self.shown = {"tubes": len(big), "faint": len(small)}
         self._show("faint", lines(self.nodes, self.bars[small]) if len(small) else pv.PolyData(),
                    color=FAINT_COLOUR, line_width=1.0, lighting=False)
-        sb = dict(_SCALAR_BAR, title="bar radius (mm)", fmt="%.1f", position_y=0.12)
+        sb = self._bar_args("bar radius (mm)", "%.1f", slot=int(len(self.shells) > 0))
         a, c, ring = self._frames
         self._show("bars", tubes_of(a[show], c[show], ring[show], self.params.bar_radius.size_of(bs[big])),
                    scalars="radius_mm", cmap=BAR_CMAP, clim=(0.0, self.rmax),
@@ -330,7 +382,7 @@ class Scene:
             t = self.params.shell_thickness.size_of(ts.reshape(-1)[self.shell_sel])
             if self._cortex is None:  # the surface is built once; a new state only re-colours it
                 self._cortex = cortex(self.nodes, self.shells[self.shell_sel], t)
-                sc = dict(_SCALAR_BAR, title="cortex thickness (mm)", fmt="%.0f", position_y=0.02)
+                sc = self._bar_args(KEY_TITLE, "%.0f", slot=0)
                 self._actors["cortex"] = self.plotter.add_mesh(
                     self._cortex, render=False, reset_camera=False, scalars="thickness_mm", cmap=CORTEX_CMAP,
                     clim=(0.0, self.tmax), opacity=self.cortex_opacity, show_scalar_bar=self.scalar_bars,
@@ -338,6 +390,7 @@ class Scene:
             elif len(t):
                 self._cortex.cell_data["thickness_mm"][:] = t
                 self._cortex.Modified()
+        self._labels_below()
         return self._label(text)
 
     def _label(self, text) -> "Scene":
@@ -346,9 +399,18 @@ class Scene:
         if "text" in self._actors:
             self._actors["text"].SetInput(label)
         elif label:
-            self._actors["text"] = self.plotter.add_text(label, position=(8, self.plotter.window_size[1] - 48),
-                                                         font_size=11, color="black", render=False)
+            self._actors["text"] = self._text(label, top=True)
         return self
+
+    def _text(self, text, top: bool):
+        """Black text of the title size at the top left (its first line at the top) or the bottom left."""
+        actor = self.pv.Text(text)
+        actor.prop.font_size = self.fonts["title"]
+        actor.prop.color = "black"
+        actor.prop.justification_vertical = "top" if top else "bottom"
+        actor.position = (8, self.plotter.window_size[1] - 6) if top else (8, 6)
+        self.plotter.add_actor(actor, reset_camera=False, pickable=False, render=False)
+        return actor
 
     def _set_signed(self, bs, show, shell_sections, text, bar_strain) -> "Scene":
         """:meth:`set_state` for ``colour="sign"``: tension and compression as two tube sets."""
@@ -371,9 +433,8 @@ class Scene:
             self._actors["cortex"] = self.plotter.add_mesh(self._cortex, render=False, reset_camera=False,
                                                            color=NEUTRAL_CORTEX, opacity=self.cortex_opacity)
         if self.scalar_bars and "legend" not in self._actors:   # a key in words, in black, at the bottom left
-            self._actors["legend"] = self.plotter.add_text(
-                "red: bars in tension\nblue: bars in compression\ngrey: cortex", position="lower_left",
-                font_size=11, color="black", render=False)
+            self._actors["legend"] = self._text("red: bars in tension\nblue: bars in compression\ngrey: cortex",
+                                                top=False)
         return self._label(text)
 
     def image(self) -> np.ndarray:
