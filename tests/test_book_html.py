@@ -408,3 +408,30 @@ def test_the_chapter_drawer_and_the_page_contents_open_on_narrow_screens(site, w
         assert driver.execute_script(ON_SCREEN, selector) is True, f"the {name} toggle opens nothing at {width} px"
     finally:
         driver.set_window_size(1280, 1000)
+
+
+#: A desktop's window (px) and the most screens of it a chapter page may fill. Fifteen screens
+#: is about a 20-minute read of prose and figures; a page longer than that has code or output a
+#: reader scrolls past, to fold away (``hide-input``, ``hide-output``: opened on a click).
+DESKTOP = (1400, 900)
+MOST_SCREENS = 15
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if p != "references.html"])
+def test_page_is_at_most_fifteen_desktop_screens_long(site, page):
+    """The page, folded cells closed, is no taller than ``MOST_SCREENS`` desktop windows."""
+    base, driver = site
+    if not (HTML / page).exists():
+        _unavailable(f"{page} is not in the built book: rebuild it (python -m femurbook book)")
+    try:
+        driver.set_window_size(*DESKTOP)
+        driver.get(base + page)
+        assert driver.execute_async_script(WAIT_FOR_PAGE) == "ok"
+        height, screen = driver.execute_script(
+            "return [document.documentElement.scrollHeight, window.innerHeight]")
+    finally:
+        driver.set_window_size(1280, 1000)
+    assert height <= MOST_SCREENS * DESKTOP[1], (
+        f"{page} is {height:,} px long at {DESKTOP[0]} x {DESKTOP[1]} px ({height / DESKTOP[1]:.1f} screens of "
+        f"{DESKTOP[1]} px; the browser's window shows {screen} px): more than {MOST_SCREENS}; fold long code "
+        "or output cells (hide-input, hide-output)")

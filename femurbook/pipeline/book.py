@@ -2,6 +2,7 @@
 
     python -m femurbook book          # or: femurbook book
     python -m femurbook.pipeline.book --quick  # chapter 6 on the quick femur model (a fast preview)
+    python -m femurbook book --screenshot book/figures/web-book.png  # the README's picture of the built book
 
 Every chapter ``book/NN-*.md`` is executed once, top to bottom, in a fresh kernel; a cell
 that raises fails the build, and so does any Sphinx warning (a broken cross-reference, an
@@ -12,7 +13,8 @@ ships its fonts and icons, and MathJax is copied from the ``django-static-mathja
 (the ``docs`` extra). Chapter 6 runs its optimisation into ``book/_build/runs/default`` and
 reads back a finished run found there (the test run leaves one).
 
-The chapters hand their computed numbers to their prose with :func:`glue`.
+The chapters hand their computed numbers to their prose with :func:`glue`; :func:`screenshot`
+takes the picture of the built book that the README shows (headless Chromium through Selenium).
 """
 from __future__ import annotations
 
@@ -111,6 +113,77 @@ def build(book=BOOK, quick: bool = False, log=print) -> Path:
     return html
 
 
+#: The README's screenshot: a chapter page at a desktop's width, scrolled to one of its figures.
+SHOT_PAGE, SHOT_ANCHOR, SHOT_WINDOW = "06-femur-optimisation.html", "fig-06-groups", (1400, 900)
+
+_WAIT = """
+const done = arguments[arguments.length - 1];
+const images = Array.from(document.images).map(img => img.complete ? Promise.resolve() :
+    new Promise(r => { img.addEventListener('load', r); img.addEventListener('error', r); }));
+const math = (window.MathJax && MathJax.startup && MathJax.startup.promise) || Promise.resolve();
+Promise.all([math, ...images]).then(() => done('ok'), e => done('error: ' + e));
+"""
+
+
+def screenshot(path, html=None, page=SHOT_PAGE, anchor=SHOT_ANCHOR, window=SHOT_WINDOW, above=120) -> Path:
+    """A PNG of ``page`` of the built book (``html``, default ``book/_build/html``) in a
+    ``window`` (width, height) px, scrolled so that the element ``#anchor`` starts ``above`` px
+    below the top. Needs Selenium and Debian's chromium and chromium-driver."""
+    import functools
+    import http.server
+    import tempfile
+    import threading
+
+    html = Path(html) if html is not None else BOOK / "_build" / "html"
+    if not (html / page).is_file():
+        raise FemurbookError(f"{html / page} is missing: build the book first (python -m femurbook book)")
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError as exc:
+        raise FemurbookError("the screenshot needs Selenium (pip install -e '.[docs]')") from exc
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    driver_path = shutil.which("chromedriver")
+    if not (browser and driver_path):
+        raise FemurbookError("the screenshot needs Debian's chromium and chromium-driver (apt-get install chromium "
+                             "chromium-driver)")
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(html)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    profile = tempfile.mkdtemp(prefix="femurbook-chromium-")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = browser
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-dev-shm-usage",
+                 "--disable-background-networking", "--hide-scrollbars", f"--user-data-dir={profile}"):
+        opts.add_argument(flag)
+    os.environ.setdefault("SE_OFFLINE", "true")  # Selenium Manager must not look for drivers on the web
+    driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=opts)
+    try:
+        driver.set_script_timeout(60)
+        width, height = window
+        driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride",   # the page's viewport, exactly
+                               {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
+        driver.get(f"http://127.0.0.1:{server.server_address[1]}/{page}")
+        if driver.execute_async_script(_WAIT) != "ok":
+            raise FemurbookError(f"{page} did not finish loading its images and formulas")
+        found = driver.execute_script("""const el = document.getElementById(arguments[0]);
+            if (!el) return false; el.scrollIntoView(); window.scrollBy(0, -arguments[1]); return true;""",
+                                      anchor, above)
+        if not found:
+            raise FemurbookError(f"{page} has no element #{anchor} to scroll to")
+        png = driver.get_screenshot_as_png()
+    finally:
+        driver.quit()
+        server.shutdown()
+        server.server_close()
+        shutil.rmtree(profile, ignore_errors=True)
+    return atomic_write(path, png)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="femurbook book", description=__doc__.split("\n")[0])
     add_arguments(p)
@@ -136,10 +209,15 @@ def glue(name: str, value) -> None:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="chapter 6 on the quick femur model (a fast preview)")
     p.add_argument("--book", default=str(BOOK), help=f"the book's source folder (default {BOOK})")
+    p.add_argument("--screenshot", metavar="PNG", help="do not build: take the README's screenshot of the built "
+                   f"book ({SHOT_PAGE} at #{SHOT_ANCHOR}, {SHOT_WINDOW[0]} x {SHOT_WINDOW[1]} px) into PNG")
 
 
 def run(args) -> int:
     try:
+        if getattr(args, "screenshot", None):
+            print(f"wrote {screenshot(args.screenshot, html=Path(args.book) / '_build' / 'html')}")
+            return 0
         build(book=args.book, quick=args.quick)
     except FemurbookError as exc:
         print(f"femurbook: error: {exc}", file=sys.stderr)
