@@ -114,7 +114,7 @@ def build(book=BOOK, quick: bool = False, log=print) -> Path:
 
 
 #: The README's screenshot: a chapter page at a desktop's width, scrolled to one of its figures.
-SHOT_PAGE, SHOT_ANCHOR, SHOT_WINDOW = "06-femur-optimisation.html", "fig-06-groups", (1400, 900)
+SHOT_PAGE, SHOT_ANCHOR, SHOT_WINDOW = "06-femur-optimisation.html", "fig-06-groups", (1400, 1230)
 
 _WAIT = """
 const done = arguments[arguments.length - 1];
@@ -125,7 +125,7 @@ Promise.all([math, ...images]).then(() => done('ok'), e => done('error: ' + e));
 """
 
 
-def screenshot(path, html=None, page=SHOT_PAGE, anchor=SHOT_ANCHOR, window=SHOT_WINDOW, above=120) -> Path:
+def screenshot(path, html=None, page=SHOT_PAGE, anchor=SHOT_ANCHOR, window=SHOT_WINDOW, above=250) -> Path:
     """A PNG of ``page`` of the built book (``html``, default ``book/_build/html``) in a
     ``window`` (width, height) px, scrolled so that the element ``#anchor`` starts ``above`` px
     below the top. Needs Selenium and Debian's chromium and chromium-driver."""
@@ -170,11 +170,21 @@ def screenshot(path, html=None, page=SHOT_PAGE, anchor=SHOT_ANCHOR, window=SHOT_
         driver.get(f"http://127.0.0.1:{server.server_address[1]}/{page}")
         if driver.execute_async_script(_WAIT) != "ok":
             raise FemurbookError(f"{page} did not finish loading its images and formulas")
+        # the theme scrolls smoothly: jump instead, then wait until the page stands still
         found = driver.execute_script("""const el = document.getElementById(arguments[0]);
-            if (!el) return false; el.scrollIntoView(); window.scrollBy(0, -arguments[1]); return true;""",
-                                      anchor, above)
+            if (!el) return false;
+            el.scrollIntoView({behavior: 'instant', block: 'start'});
+            window.scrollBy({top: -arguments[1], behavior: 'instant'}); return true;""", anchor, above)
         if not found:
             raise FemurbookError(f"{page} has no element #{anchor} to scroll to")
+        where = None
+        for _ in range(50):
+            time.sleep(0.1)
+            now = driver.execute_script("return [window.scrollY, document.getElementById(arguments[0])"
+                                        ".getBoundingClientRect().top]", anchor)
+            if now == where:
+                break
+            where = now
         png = driver.get_screenshot_as_png()
     finally:
         driver.quit()
