@@ -193,3 +193,9 @@ def test_code_lines_fit_the_column(path):
     wide = [line for cell in _before_exercises(path).cells if cell.cell_type == "code"
             for line in cell.source.split("\n") if len(line) > CODE_WIDTH]
     assert not wide, f"{path.name}: {len(wide)} code lines wider than {CODE_WIDTH} characters, e.g. {wide[0]!r}"
+
+
+def test_screenshot_of_an_unbuilt_book_says_to_build_it(tmp_path):
+    with pytest.raises(FemurbookError, match=r"06-femur-optimisation\.html is missing: build the book first"):
+        book.screenshot(tmp_path / "shot.png", html=tmp_path)
+    assert not (tmp_path / "shot.png").exists()
