@@ -276,7 +276,12 @@ class Scene:
         self.bounds = (lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
         self._static(loads, fixed)
         self.text_band = int(np.ceil(max(text_lines, 1) * 1.25 * self.fonts["title"])) + 10
-        set_camera(p, view, self.bounds, text_band=self.text_band, key_band=self._key_band())
+        self.frame()
+
+    def frame(self) -> "Scene":
+        """Point the camera along the view, the region between the title and the colour bars."""
+        set_camera(self.plotter, self.view, self.bounds, text_band=self.text_band, key_band=self._key_band())
+        return self
 
     def _key_height(self) -> float:
         """Height (px) of one colour bar: its title, the bar and its labels."""

@@ -6,7 +6,7 @@ import os
 
 from ..errors import FemurbookError
 from .render import png_bytes
-from .scene import VIEWS, Scene, set_camera
+from .scene import VIEWS, Scene
 
 
 def _front_end_backend() -> str:
@@ -71,7 +71,7 @@ class Viewer:
 
     def _redraw(self, *_):
         sc = self.scene
-        set_camera(sc.plotter, sc.view, sc.bounds)
+        sc.frame()
         cam = sc.plotter.camera
         cam.Azimuth(float(self.turn.value))
         cam.Elevation(float(self.tilt.value))
