@@ -483,3 +483,309 @@ def test_surface_strains_of_a_membrane_and_a_curvature_field_by_hand(membrane, b
         np.testing.assert_allclose(again[k], out[k], rtol=1e-14, atol=1e-18)
     with pytest.raises(FemurbookError, match=r'^membrane must be "opt" or "cst", got \'q4\'$'):
         shells.surface_strains(xyz[None], [t], ug[None], "q4", bending)
+
+
+# ------------------------------------------------------------------------------------------ beams
+def _beam_local(L, EA, EIy, EIz, GJ):
+    """The 12 × 12 local frame-element stiffness (Przemieniecki 1968, ch. 5) entry by entry; DOFs
+    u v w θx θy θz at a, then at b; θy = −w′."""
+    k = np.zeros((12, 12))
+    e = {(0, 0): EA / L, (0, 6): -EA / L, (6, 6): EA / L,
+         (3, 3): GJ / L, (3, 9): -GJ / L, (9, 9): GJ / L,
+         (1, 1): 12 * EIz / L**3, (1, 5): 6 * EIz / L**2, (1, 7): -12 * EIz / L**3, (1, 11): 6 * EIz / L**2,
+         (5, 5): 4 * EIz / L, (5, 7): -6 * EIz / L**2, (5, 11): 2 * EIz / L,
+         (7, 7): 12 * EIz / L**3, (7, 11): -6 * EIz / L**2, (11, 11): 4 * EIz / L,
+         (2, 2): 12 * EIy / L**3, (2, 4): -6 * EIy / L**2, (2, 8): -12 * EIy / L**3, (2, 10): -6 * EIy / L**2,
+         (4, 4): 4 * EIy / L, (4, 8): 6 * EIy / L**2, (4, 10): 2 * EIy / L,
+         (8, 8): 12 * EIy / L**3, (8, 10): 6 * EIy / L**2, (10, 10): 4 * EIy / L}
+    for (i, j), v in e.items():
+        k[i, j] = k[j, i] = v
+    return k
+
+
+def test_circle_section_and_reference_axis_by_hand():
+    s = beams.circle_section(2.0)
+    assert s["A"] == pytest.approx(4 * np.pi) and s["I"] == pytest.approx(4 * np.pi) and s["J"] == pytest.approx(8 * np.pi)
+    s = beams.circle_section([1.0, 3.0])
+    np.testing.assert_allclose(s["I"], [np.pi / 4, 81 * np.pi / 4])
+    np.testing.assert_array_equal(beams.reference_axis([[3, -1, 2], [1, 1, 5], [0, 0, 1], [5, 0, 0], [2, -3, 1]]),
+                                  [1, 0, 0, 1, 2])
+
+
+def test_local_frames_by_hand():
+    """Along x: g = y (tie y, z → y), z = x × y = z, y = z × x = y: the identity. Along z: g = x,
+    z = ẑ × x̂ = ŷ, y = ŷ × ẑ = x̂. Along y: g = x, z = ŷ × x̂ = −ẑ, y = −ẑ × ŷ = x̂."""
+    F = beams.local_frames(np.array([[2.0, 0, 0], [0, 0, 3.0], [0, 2.0, 0]]))
+    np.testing.assert_allclose(F[0], np.eye(3), atol=1e-15)
+    np.testing.assert_allclose(F[1], [[0, 0, 1], [1, 0, 0], [0, 1, 0]], atol=1e-15)
+    np.testing.assert_allclose(F[2], [[0, 1, 0], [1, 0, 0], [0, 0, -1]], atol=1e-15)
+    r = 1 / np.sqrt(2)
+    F = beams.local_frames([1.0, 0, 0], orientation=[0.5, 1.0, 1.0])      # its part along the beam is removed
+    np.testing.assert_allclose(F[0], [[1, 0, 0], [0, r, -r], [0, r, r]], atol=1e-15)
+    with pytest.raises(FemurbookError, match=r"^the orientation vector is parallel to a beam: it cannot fix the local z"):
+        beams.local_frames([[1.0, 0, 0]], orientation=[3.0, 0, 0])
+    L, Fg = beams.beam_geometry(np.array([[0.0, 0, 0], [2.0, 0, 0], [0.0, 3, 4]]), np.array([[0, 1], [2, 0]]))
+    np.testing.assert_allclose(L, [2.0, 5.0])
+    np.testing.assert_allclose(Fg[1, 0], [0, -0.6, -0.8])
+
+
+def test_local_stiffness_is_the_textbook_matrix():
+    L, EA, EIy, EIz, GJ = 2.0, 10.0, 3.0, 5.0, 7.0
+    np.testing.assert_allclose(beams.local_stiffness(L, EA, EIy, EIz, GJ)[0], _beam_local(L, EA, EIy, EIz, GJ),
+                               rtol=1e-14, atol=1e-14)
+    k = beams.local_stiffness([1.0, 4.0], [1.0, 2.0], 0.0, 0.0, 0.0)
+    assert k.shape == (2, 12, 12) and k[1, 0, 0] == 0.5 and k[1, 6, 0] == -0.5
+
+
+def test_to_global_is_t_transpose_k_t():
+    R = beams.local_frames([[0.0, 2.0, 0.0]])[0]
+    k = _beam_local(2.0, 10.0, 3.0, 5.0, 7.0)
+    T = np.kron(np.eye(4), R)
+    np.testing.assert_allclose(beams.to_global(k[None], R[None])[0], T.T @ k @ T, atol=1e-12)
+
+
+def _cantilever_tip(K, F):
+    """Tip DOFs of a beam clamped at node a under tip load F (6,): the lower-right 6 × 6 block solved."""
+    return np.linalg.solve(K[6:, 6:], F)
+
+
+def test_cantilever_closed_forms_in_a_skew_direction():
+    """L = 3 along (1, 2, 2)/3, E = 1000, G = 400, A = 2, I = 0.5, J = 0.8: axial PL/EA, torsion TL/GJ, tip force
+    PL³/3EI and rotation PL²/2EI, tip moment ML/EI and deflection ML²/2EI."""
+    xa, xb = np.zeros(3), np.array([1.0, 2.0, 2.0])
+    E, G, A, I, J, L = 1000.0, 400.0, 2.0, 0.5, 0.8, 3.0
+    K = beams.beam3e(xa, xb, E, G, A, I, I, J)
+    ex = xb / 3
+    p = np.array([2.0, -1.0, 0.0]) / np.sqrt(5)                           # ⟂ to the beam
+    P = 5.0
+    u = _cantilever_tip(K, np.r_[P * ex, 0, 0, 0])
+    np.testing.assert_allclose(u[:3], P * L / (E * A) * ex, rtol=1e-12, atol=1e-15)
+    u = _cantilever_tip(K, np.r_[0, 0, 0, P * ex])
+    np.testing.assert_allclose(u[3:], P * L / (G * J) * ex, rtol=1e-12, atol=1e-15)
+    u = _cantilever_tip(K, np.r_[P * p, 0, 0, 0])
+    np.testing.assert_allclose(u[:3], P * L**3 / (3 * E * I) * p, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(u[3:], P * L**2 / (2 * E * I) * np.cross(ex, p), rtol=1e-12, atol=1e-12)
+    q = np.cross(ex, p)                                                   # the moment axis
+    u = _cantilever_tip(K, np.r_[0, 0, 0, P * q])
+    np.testing.assert_allclose(u[3:], P * L / (E * I) * q, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(u[:3], P * L**2 / (2 * E * I) * np.cross(q, ex), rtol=1e-12, atol=1e-12)
+
+
+def test_cantilever_along_x_tells_iy_from_iz_and_its_section_forces():
+    """Along x (frame = identity): a load along y bends about z (EIz), along z about y (EIy)."""
+    xa, xb = np.zeros(3), np.array([2.0, 0, 0])
+    E, G, A, Iy, Iz, J, L, P = 100.0, 40.0, 1.0, 2.0, 5.0, 3.0, 2.0, 1.5
+    K = beams.beam3e(xa, xb, E, G, A, Iy, Iz, J)
+    np.testing.assert_allclose(K, _beam_local(L, E * A, E * Iy, E * Iz, G * J), rtol=1e-13, atol=1e-13)
+    u = _cantilever_tip(K, np.r_[0, P, 0, 0, 0, 0])
+    np.testing.assert_allclose(u, [0, P * L**3 / (3 * E * Iz), 0, 0, 0, P * L**2 / (2 * E * Iz)], atol=1e-14)
+    u = _cantilever_tip(K, np.r_[0, 0, P, 0, 0, 0])
+    np.testing.assert_allclose(u, [0, 0, P * L**3 / (3 * E * Iy), 0, -P * L**2 / (2 * E * Iy), 0], atol=1e-14)
+    # section forces of the tip load along y: shear P at both ends, moment P·L at the root and 0 at the tip;
+    # with an axial pull N as well, tension at both ends
+    u = _cantilever_tip(K, np.r_[2.0, P, 0, 0, 0, 0])
+    s = beams.beam3s(xa, xb, np.r_[np.zeros(6), u], E, G, A, Iy, Iz, J)
+    np.testing.assert_allclose(s, [[2.0, P, 0, 0, 0, P * L], [2.0, P, 0, 0, 0, 0]], atol=1e-12)
+    # a skew beam: the same forces in its own axes
+    R = beams.local_frames([[1.0, 2.0, 2.0]])[0]
+    Ks = beams.beam3e(xa, np.array([2.0, 4.0, 4.0]) / 3, E, G, A, Iy, Iz, J)
+    us = _cantilever_tip(Ks, np.r_[R.T @ [2.0, P, 0], 0, 0, 0])
+    np.testing.assert_allclose(beams.beam3s(xa, np.array([2.0, 4.0, 4.0]) / 3, np.r_[np.zeros(6), us],
+                                            E, G, A, Iy, Iz, J), s, atol=1e-11)
+
+
+def test_unit_matrices_are_ea_and_ei_terms_of_a_circle():
+    """K = E·A·K_axial + E·I·K_flex, K_flex = bending (EI = 1) + torsion GJ/E·I = 2I·/(2(1 + ν))/I = 1/(1 + ν)."""
+    nodes = np.array([[0.0, 0, 0], [2.0, 0, 0]])
+    L, F = beams.beam_geometry(nodes, np.array([[0, 1]]))
+    ka, kf = beams.unit_matrices(L, F, 0.25)
+    np.testing.assert_allclose(ka[0], _beam_local(2.0, 1.0, 0, 0, 0), atol=1e-15)
+    np.testing.assert_allclose(kf[0], _beam_local(2.0, 0, 1.0, 1.0, 0.8), atol=1e-15)
+
+
+def test_curvatures_of_a_cubic_and_the_surface_strain_by_hand():
+    """Along x, v = αx² + βx³ and w = γx² + δx³ (θz = v′, θy = −w′): κz = 2α, 2α + 6βL; κy = 2γ, 2γ + 6δL."""
+    L, al, be, ga, de = 2.0, 1e-3, -2e-4, 3e-4, 5e-4
+    u = np.zeros(12)
+    u[7], u[11] = al * L**2 + be * L**3, 2 * al * L + 3 * be * L**2
+    u[8], u[10] = ga * L**2 + de * L**3, -(2 * ga * L + 3 * de * L**2)
+    u[6], u[9] = 4e-3, 0.01                                         # stretch and twist at b
+    length, frames = np.array([L]), np.eye(3)[None]
+    kz, ky = beams.curvatures(length, beams.local_displacements(frames, u[None]))
+    np.testing.assert_allclose(kz[0], [2 * al, 2 * al + 6 * be * L], rtol=1e-12)
+    np.testing.assert_allclose(ky[0], [2 * ga, 2 * ga + 6 * de * L], rtol=1e-12)
+    r = 0.5
+    out = beams.surface_strains(length, frames, np.array([r]), u[None])
+    assert out["axial"][0] == pytest.approx(2e-3, rel=1e-12)
+    bend = r * np.hypot([2 * al, 2 * al + 6 * be * L], [2 * ga, 2 * ga + 6 * de * L])
+    np.testing.assert_allclose(out["bending"][0], bend, rtol=1e-12)
+    assert out["surface"][0] == pytest.approx(2e-3 + bend.max(), rel=1e-12)
+    assert out["torsion"][0] == pytest.approx(r * 0.01 / L, rel=1e-12)
+    u[6] = -4e-3                                                     # compression: the surface strain is negative
+    assert beams.surface_strains(length, frames, np.array([r]), u[None])["surface"][0] == pytest.approx(
+        -(2e-3 + bend.max()), rel=1e-12)
+
+
+def test_the_axial_tie_decides_the_sign():
+    """L = 1, r = 1, θz = ∓½ at the ends: κ = 1 at both, r|κ| = 1. An axial strain −1e-9 is a tie (+), −2e-9 is not."""
+    assert beams.AXIAL_TIE == 1e-9
+    length, frames, r = np.array([1.0]), np.eye(3)[None], np.array([1.0])
+    u = np.zeros(12)
+    u[5], u[11] = -0.5, 0.5
+    out = beams.surface_strains(length, frames, r, u[None])
+    np.testing.assert_allclose(out["bending"][0], [1.0, 1.0], rtol=1e-15)
+    assert out["surface"][0] == 1.0
+    for ax, sign in ((-1e-9, 1.0), (-2e-9, -1.0), (1e-3, 1.0)):
+        u[6] = ax
+        assert beams.surface_strains(length, frames, r, u[None])["surface"][0] == pytest.approx(sign * (abs(ax) + 1.0),
+                                                                                                rel=1e-15)
+
+
+def test_end_forces_are_k_times_u():
+    """end_forces of a circular beam along x against the textbook matrix with EA = Eπr², EI = Eπr⁴/4,
+    GJ = E/(2(1 + ν))·πr⁴/2; and of a skew beam against beam3e."""
+    rng = np.random.default_rng(3)
+    u = rng.normal(size=(1, 12))
+    E, nu, r, L = 50.0, 0.3, 0.7, 2.5
+    EA, EI, GJ = E * np.pi * r**2, E * np.pi * r**4 / 4, E / (2 * 1.3) * np.pi * r**4 / 2
+    f = beams.end_forces(np.array([L]), np.eye(3)[None], E, nu, np.array([r]), u)
+    np.testing.assert_allclose(f[0], _beam_local(L, EA, EI, EI, GJ) @ u[0], rtol=1e-12, atol=1e-12)
+    nodes = np.array([[0.3, 0.1, 0.2], [1.3, 2.1, 2.2]])
+    Ls, F = beams.beam_geometry(nodes, np.array([[0, 1]]))
+    K = beams.beam3e(nodes[0], nodes[1], E, E / 2.6, np.pi * r**2, np.pi * r**4 / 4, np.pi * r**4 / 4, np.pi * r**4 / 2)
+    np.testing.assert_allclose(beams.end_forces(Ls, F, E, nu, np.array([r]), u)[0], K @ u[0], rtol=1e-11, atol=1e-11)
+
+
+# ------------------------------------------------------------------------------------------ solids
+TET = np.array([[0.0, 0, 0], [2.0, 0, 0], [0.0, 3, 0], [0.0, 0, 4]])   # V = 2·3·4/6 = 4
+
+
+def _tet_b_by_hand():
+    """B (6 × 12) of TET: ∇L1 = (−1/2, −1/3, −1/4), ∇L2 = (1/2, 0, 0), ∇L3 = (0, 1/3, 0), ∇L4 = (0, 0, 1/4);
+    Voigt rows xx, yy, zz, xy, yz, zx."""
+    g = np.array([[-1 / 2, -1 / 3, -1 / 4], [1 / 2, 0, 0], [0, 1 / 3, 0], [0, 0, 1 / 4]])
+    B = np.zeros((6, 12))
+    for a, (gx, gy, gz) in enumerate(g):
+        B[:, 3 * a:3 * a + 3] = [[gx, 0, 0], [0, gy, 0], [0, 0, gz], [gy, gx, 0], [0, gz, gy], [gz, 0, gx]]
+    return B
+
+
+def test_elasticity_matrix_by_hand():
+    """E = 100, ν = 0.25: λ = Eν/((1 + ν)(1 − 2ν)) = 40, μ = E/2(1 + ν) = 40."""
+    D = solids.elasticity_matrix(100.0, 0.25)[0]
+    want = np.zeros((6, 6))
+    want[:3, :3] = 40.0
+    want[[0, 1, 2], [0, 1, 2]] = 120.0
+    want[[3, 4, 5], [3, 4, 5]] = 40.0
+    np.testing.assert_allclose(D, want, rtol=1e-14)
+    assert solids.elasticity_matrix([1.0, 2.0], 0.0).shape == (2, 6, 6)
+
+
+def test_linear_tet_volume_and_stiffness_by_hand():
+    """K = V·Bᵀ D B with V = 4 and B, D written out (per MPa of E, ν = 0.25)."""
+    conn = np.array([[0, 1, 2, 3]])
+    np.testing.assert_allclose(solids.volumes(TET, conn), [4.0], rtol=1e-14)
+    B = _tet_b_by_hand()
+    Bq, det = solids.strain_operators(TET[None], solids.RULES[4][0])
+    np.testing.assert_allclose(Bq[0, 0], B, atol=1e-15)
+    assert det[0, 0] == pytest.approx(24.0)
+    D = solids.elasticity_matrix(100.0, 0.25)[0] / 100.0
+    np.testing.assert_allclose(solids.unit_matrices(TET[None], 0.25)[0], 4.0 * B.T @ D @ B, rtol=1e-12, atol=1e-15)
+    w = np.linalg.eigvalsh(solids.unit_matrices(TET[None], 0.25)[0])
+    assert np.sum(np.abs(w) < 1e-12 * w.max()) == 6
+    # a linear field's strain at the centroid
+    Gm = np.array([[1e-3, 2e-3, 0.0], [0.0, -1e-3, 5e-4], [3e-4, 0.0, 2e-3]])       # du_a/dx_b
+    ue = (TET @ Gm.T + [0.1, 0.2, 0.3]).ravel()
+    e = solids.centroid_strains(TET[None], ue[None])[0]
+    np.testing.assert_allclose(e, [1e-3, -1e-3, 2e-3, 2e-3, 5e-4, 3e-4], rtol=1e-12, atol=1e-16)
+
+
+def test_ten_node_tet_shape_functions_and_rules():
+    """N_i is 1 at its own node and 0 at the other nine; dN/d(ξ, η, ζ) matches a central difference of N;
+    the four-point rule's weights sum to 1/6."""
+    Lc = np.vstack([np.eye(4), [0.5 * (np.eye(4)[a] + np.eye(4)[b]) for a, b in solids.MID_EDGES]])
+    np.testing.assert_allclose(solids.shape_functions(Lc, 10), np.eye(10), atol=1e-15)
+    np.testing.assert_allclose(solids.shape_functions(Lc[:4], 4), np.eye(4), atol=1e-15)
+    p = np.array([0.2, 0.15, 0.35])
+    h = 1e-6
+
+    def N(q):
+        return solids.shape_functions(np.array([[1 - q.sum(), *q]]), 10)[0]
+
+    dN = solids.shape_derivatives(np.array([[1 - p.sum(), *p]]), 10)[0]
+    fd = np.column_stack([(N(p + h * np.eye(3)[d]) - N(p - h * np.eye(3)[d])) / (2 * h) for d in range(3)])
+    np.testing.assert_allclose(dN, fd, atol=1e-8)
+    np.testing.assert_allclose(solids.shape_derivatives(np.array([[0.25] * 4]), 4)[0],
+                               [[-1, -1, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    for nn in (4, 10):
+        pts, w = solids.RULES[nn]
+        assert w.sum() == pytest.approx(1 / 6, rel=1e-15) and np.allclose(pts.sum(axis=1), 1.0)
+
+
+def test_ten_node_tet_quadratic_field_and_energy():
+    """A quadratic displacement on a 10-node tet (straight edges): strain at the centroid exact, volume 4,
+    six rigid modes, and the energy ∫ εᵀDε dV equal to the exact quadratic rule V(−1/20 Σ corners + 1/5 Σ mid-edges)."""
+    nodes, conn = solids.quadratic_tets(TET, np.array([[0, 1, 2, 3]]))
+    xyz = nodes[conn]
+    np.testing.assert_allclose(solids.volumes(nodes, conn), [4.0], rtol=1e-13)
+    Q = np.array([1e-3, -2e-3, 5e-4])
+
+    def field(x):
+        """u = G x + s (Q·x)(c·x), s = (1, ½, −1), c = (1, −1, 2)·1e-2: quadratic."""
+        Gm = np.array([[1e-3, 2e-3, 0.0], [0.0, -1e-3, 5e-4], [3e-4, 0.0, 2e-3]])
+        c = np.array([1.0, -1.0, 2.0]) * 1e-2
+        return x @ Gm.T + (x @ Q)[:, None] * (x @ c)[:, None] * np.array([1.0, 0.5, -1.0])
+
+    def grad(x):
+        Gm = np.array([[1e-3, 2e-3, 0.0], [0.0, -1e-3, 5e-4], [3e-4, 0.0, 2e-3]])
+        c = np.array([1.0, -1.0, 2.0]) * 1e-2
+        s = np.array([1.0, 0.5, -1.0])
+        return Gm + np.outer(s, Q * (x @ c) + c * (x @ Q))
+
+    def voigt(H):
+        return np.array([H[0, 0], H[1, 1], H[2, 2], H[0, 1] + H[1, 0], H[1, 2] + H[2, 1], H[2, 0] + H[0, 2]])
+
+    ue = field(xyz[0]).ravel()
+    np.testing.assert_allclose(solids.centroid_strains(xyz, ue[None])[0], voigt(grad(TET.mean(axis=0))),
+                               rtol=1e-10, atol=1e-16)
+    K = solids.unit_matrices(xyz, 0.3)[0]
+    w = np.linalg.eigvalsh(K)
+    assert np.sum(np.abs(w) < 1e-12 * w.max()) == 6
+    D = solids.elasticity_matrix(1.0, 0.3)[0]
+    e = [voigt(grad(x)) @ D @ voigt(grad(x)) for x in xyz[0]]
+    exact = 4.0 * (-sum(e[:4]) / 20 + sum(e[4:]) / 5)
+    assert ue @ K @ ue == pytest.approx(exact, rel=1e-10)
+
+
+def test_quadratic_tets_share_the_mid_edge_nodes_in_sorted_edge_order():
+    nodes = np.vstack([TET, [[1.0, 1.0, 1.0]]])
+    tets = np.array([[0, 1, 2, 3], [1, 2, 3, 4]])
+    n2, c2 = solids.quadratic_tets(nodes, tets)
+    assert n2.shape == (14, 3)                 # 5 corners and the 9 distinct edges
+    # sorted edges (0,1) (0,2) (0,3) (1,2) (1,3) (1,4) (2,3) (2,4) (3,4) → 5 … 13
+    np.testing.assert_array_equal(c2, [[0, 1, 2, 3, 5, 8, 6, 7, 9, 11], [1, 2, 3, 4, 8, 11, 9, 10, 12, 13]])
+    np.testing.assert_allclose(n2[10], 0.5 * (nodes[1] + nodes[4]))
+    np.testing.assert_allclose(n2[6], [0.0, 1.5, 0.0])
+
+
+def test_check_tets_names_the_bad_element_and_recover_by_hand():
+    nodes = np.vstack([TET, [[0.0, 0.0, 0.0]]])
+    solids.check_tets(TET, np.array([[0, 1, 2, 3]]))
+    with pytest.raises(FemurbookError, match=r"^solid element 1 \(nodes \[0, 2, 1, 3\]\) is inside out \(swap its "
+                                             r"second and third corner\): its corner 4 must lie on the positive side"):
+        solids.check_tets(nodes, np.array([[0, 1, 2, 3], [0, 2, 1, 3]]))
+    flat = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0], [1.0, 1, 0]])
+    with pytest.raises(FemurbookError, match=r"^solid element 0 \(nodes \[0, 1, 2, 3\]\) is degenerate \(flat or "
+                                             r"collapsed\): its corner 4"):
+        solids.check_tets(flat, np.array([[0, 1, 2, 3]]))
+    # von Mises: uniaxial σ → σ, pure shear τ → √3 τ, hydrostatic → 0
+    s = np.array([[100.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 10.0, 0], [5.0, 5.0, 5.0, 0, 0, 0], [0, 0, 0, 0, 0, 10.0]])
+    np.testing.assert_allclose(solids.von_mises(s), [100.0, 10 * np.sqrt(3), 0.0, 10 * np.sqrt(3)], atol=1e-12)
+    # a uniaxial strain ε_xx = 1e-3 (u = 1e-3·x) with ν = 0.25, E = 100: σ = (λ + 2μ, λ, λ)·ε = (0.12, 0.04, 0.04)
+    ue = np.column_stack([1e-3 * TET[:, 0], np.zeros(4), np.zeros(4)]).ravel()
+    out = solids.recover(TET[None], 100.0, 0.25, ue[None])
+    np.testing.assert_allclose(out["solid_strain"][0], [1e-3, 0, 0, 0, 0, 0], atol=1e-18)
+    np.testing.assert_allclose(out["solid_stress"][0], [0.12, 0.04, 0.04, 0, 0, 0], rtol=1e-12, atol=1e-16)
+    np.testing.assert_allclose(out["solid_von_mises"], [0.08], rtol=1e-12)
+    empty = solids.recover(np.zeros((0, 4, 3)), 100.0, 0.25, np.zeros((0, 12)))
+    assert empty["solid_stress"].shape == (0, 6) and empty["solid_von_mises"].shape == (0,)
