@@ -789,3 +789,229 @@ def test_check_tets_names_the_bad_element_and_recover_by_hand():
     np.testing.assert_allclose(out["solid_von_mises"], [0.08], rtol=1e-12)
     empty = solids.recover(np.zeros((0, 4, 3)), 100.0, 0.25, np.zeros((0, 12)))
     assert empty["solid_stress"].shape == (0, 6) and empty["solid_von_mises"].shape == (0,)
+
+
+# ------------------------------------------------------------------------------------------ element sets
+def _dofs(n):
+    return np.arange(6 * n).reshape(n, 6)
+
+
+def test_bar_set_by_hand():
+    """A 3-4-5 bar (1, 2, 3)→(4, 6, 3), E = 200, A = 2: E·A/L = 80 N/mm along n = (0.6, 0.8, 0); and a bar along z."""
+    nodes = np.array([[1.0, 2, 3], [4.0, 6, 3], [0.0, 0, 0], [0.0, 0, 2]])
+    bs = elements.BarSet(nodes, np.array([[0, 1], [2, 3]]), 200.0)
+    assert (len(bs), bs.kind, bs.stimulus, bs.rotational, bs.linear) == (2, "bars", "bar_strain", False, True)
+    np.testing.assert_array_equal(bs.edof(_dofs(4), 3), [[0, 1, 2, 6, 7, 8], [12, 13, 14, 18, 19, 20]])
+    np.testing.assert_array_equal(bs.edof(_dofs(4), 2), [[0, 1, 6, 7], [12, 13, 18, 19]])
+    area = np.array([2.0, 0.5])
+    nn = np.array([[0.36, 0.48, 0], [0.48, 0.64, 0], [0, 0, 0]])
+    K0 = 80.0 * np.block([[nn, -nn], [-nn, nn]])
+    zz = np.zeros((3, 3))
+    zz[2, 2] = 50.0                                          # 200·0.5/2
+    K1 = np.block([[zz, -zz], [-zz, zz]])
+    np.testing.assert_allclose(bs.matrices(area), [K0, K1], atol=1e-12)
+    np.testing.assert_allclose(bs.matrices(area, np.array([1])), [K1], atol=1e-12)
+    np.testing.assert_allclose(bs.coefficients(area)[0], [400.0, 100.0])
+    np.testing.assert_allclose(bs.unit_terms()[0][0], K0 / 400.0, atol=1e-15)
+    u = np.array([[0, 0, 0, 0.03, 0.04, 0.2], [0, 0, 0, 0, 0, -0.002]])
+    np.testing.assert_allclose(bs.nodal_forces(area, u), [K0 @ u[0], K1 @ u[1]], atol=1e-12)
+    np.testing.assert_allclose(bs.nodal_forces(area, u[1:], np.array([1])), [K1 @ u[1]], atol=1e-12)
+    rec = bs.recover(area, u)
+    np.testing.assert_allclose(rec["bar_strain"], [0.01, -0.001], rtol=1e-12)
+    np.testing.assert_allclose(rec["bar_force"], [4.0, -0.1], rtol=1e-12)
+
+
+def test_shell_set_is_t_km_plus_t_cubed_kb():
+    """Two flat facets in z = 0 (CST): K = t·k_m + t³·k_b; the membrane block of the unit right triangle is the CST
+    written out above times t, the bending block t³·DKT."""
+    nodes = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0], [1.0, 1, 0]])
+    conn = np.array([[0, 1, 2], [1, 3, 2]])
+    ss = elements.ShellSet(nodes, conn, 1.0, 0.0, np.array([1.0, 1.0]), "cst", "dkt")
+    assert (ss.kind, ss.stimulus, ss.rotational, ss.linear) == ("shells", "shell_strain", True, True)
+    np.testing.assert_array_equal(ss.edof(_dofs(4), 3)[1], np.r_[6:12, 18:24, 12:18])
+    t = np.array([2.0, 0.5])
+    K = ss.matrices(t)
+    uv = [0, 1, 6, 7, 12, 13]
+    cst = np.array([[0.75, 0.25, -0.5, -0.25, -0.25, 0.0], [0.25, 0.75, 0.0, -0.25, -0.25, -0.5],
+                    [-0.5, 0.0, 0.5, 0.0, 0.0, 0.0], [-0.25, -0.25, 0.0, 0.25, 0.25, 0.0],
+                    [-0.25, -0.25, 0.0, 0.25, 0.25, 0.0], [0.0, -0.5, 0.0, 0.0, 0.0, 0.5]])
+    drill = membranes.cst_drilling(RIGHT[None], 1.0)[0]          # the CST's 1e-6·E·A spring also ties u, v
+    np.testing.assert_allclose(K[0][np.ix_(uv, uv)], 2.0 * (cst + drill[np.ix_([0, 1, 3, 4, 6, 7], [0, 1, 3, 4, 6, 7])]),
+                               atol=1e-14)
+    np.testing.assert_allclose(K[0][np.ix_(uv, uv)], 2.0 * cst, atol=1e-5)
+    b = [2, 3, 4, 8, 9, 10, 14, 15, 16]
+    np.testing.assert_allclose(K[0][np.ix_(b, b)], plates.dkt_plate(RIGHT, 2.0, 1.0, 0.0), rtol=1e-12, atol=1e-14)
+    km, kb = shells.element_matrices(nodes[conn], 1.0, 0.0, "cst")
+    np.testing.assert_allclose(K, t[:, None, None] * km + t[:, None, None] ** 3 * kb, rtol=1e-13, atol=1e-15)
+    c = ss.coefficients(t)
+    np.testing.assert_array_equal(c[0], t)
+    np.testing.assert_array_equal(c[1], t**3)
+    assert len(ss.unit_terms()) == 2
+    # after keep_only the kept elements come back unchanged, the others rebuilt
+    ss.keep_only(np.array([1]))
+    np.testing.assert_array_equal(ss.matrices(t, np.array([1])), K[1:])
+    np.testing.assert_array_equal(ss.matrices(t), K)
+    np.testing.assert_array_equal(ss.matrices(t, np.array([0])), K[:1])
+    u = np.zeros((2, 18))
+    u[:, 0::6] = nodes[conn][:, :, 0] * 1e-3                 # u_x = 1e-3·x: uniaxial stretch
+    np.testing.assert_allclose(ss.nodal_forces(t, u), np.einsum("eij,ej->ei", K, u), atol=1e-15)
+    rec = ss.recover(t, u)
+    np.testing.assert_allclose(rec["shell_strain"], [1e-3, 1e-3], rtol=1e-12)
+    np.testing.assert_allclose(rec["shell_membrane_strain"][:, 0, 0], 1e-3, rtol=1e-12)
+    np.testing.assert_allclose(rec["shell_surface_strain"]["top"][0], [1e-3, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(rec["shell_surface_strain"]["bottom"][0], [1e-3, 0, 0], atol=1e-15)
+
+
+def test_shell_set_with_transverse_shear_rebuilds_at_the_new_thickness():
+    nodes = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0], [1.0, 1, 0]])
+    conn = np.array([[0, 1, 2], [1, 3, 2]])
+    ss = elements.ShellSet(nodes, conn, 10.0, 0.3, np.array([0.2, 0.2]), "opt", "dkmt")
+    assert ss.linear is False
+    t = np.array([0.4, 0.1])
+    K = ss.matrices(t)
+    km, kb = shells.element_matrices(nodes[conn], 10.0, 0.3, "opt", "dkmt", thickness=t)
+    np.testing.assert_allclose(K, t[:, None, None] * km + kb, rtol=1e-13, atol=1e-15)
+    np.testing.assert_array_equal(ss.kb_thickness, t)
+    np.testing.assert_array_equal(ss.matrices(t, np.array([1])), K[1:])
+    ss.keep_only(np.array([0]))                              # a set that rebuilds keeps everything
+    np.testing.assert_array_equal(ss.matrices(t), K)
+    rec = ss.recover(t, np.zeros((2, 18)))
+    np.testing.assert_array_equal(rec["shell_strain"], [0.0, 0.0])
+
+
+def test_beam_set_by_hand():
+    """Beams along x and along z, r = 0.5 and 1, E = 80, ν = 0.25: K = E·πr²·K_axial + E·πr⁴/4·K_flex."""
+    nodes = np.array([[0.0, 0, 0], [2.0, 0, 0], [2.0, 0, 3.0]])
+    bs = elements.BeamSet(nodes, np.array([[0, 1], [1, 2]]), 80.0, 0.25)
+    assert (bs.kind, bs.stimulus, bs.rotational, bs.stiffens_rotations, bs.sparse_terms) == (
+        "beams", "beam_strain", True, True, True)
+    np.testing.assert_array_equal(bs.edof(_dofs(3), 3)[1], np.r_[6:18])
+    r = np.array([0.5, 1.0])
+    cA, cI = bs.coefficients(r)
+    np.testing.assert_allclose(cA, 80 * np.pi * r**2)
+    np.testing.assert_allclose(cI, 80 * np.pi * r**4 / 4)
+    EA, EI = 80 * np.pi * 0.25, 80 * np.pi * 0.0625 / 4
+    K0 = _beam_local(2.0, EA, EI, EI, 80 / 2.5 * np.pi * 0.0625 / 2)
+    K = bs.matrices(r)
+    np.testing.assert_allclose(K[0], K0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(bs.matrices(r, np.array([0])), [K0], rtol=1e-12, atol=1e-12)
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(2, 12)) * 1e-3
+    np.testing.assert_allclose(bs.nodal_forces(r, u), np.einsum("eij,ej->ei", K, u), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(bs.nodal_forces(r, u[1:], np.array([1])), [K[1] @ u[1]], rtol=1e-10, atol=1e-12)
+    u = np.zeros((2, 12))
+    u[0, 6] = 2e-3                                            # the first beam stretched by 1e-3
+    rec = bs.recover(r, u)
+    np.testing.assert_allclose(rec["beam_axial_strain"], [1e-3, 0.0], atol=1e-18)
+    np.testing.assert_allclose(rec["beam_force"], [EA * 1e-3, 0.0], rtol=1e-12)
+    np.testing.assert_allclose(rec["beam_strain"], [1e-3, 0.0], atol=1e-18)
+    assert rec["beam_bending_strain"].shape == (2, 2)
+
+
+def test_solid_set_by_hand():
+    nodes = np.vstack([TET, [[2.0, 3.0, 4.0]]])
+    ss = elements.SolidSet(nodes, np.array([[0, 1, 2, 3], [1, 4, 2, 3]]), 0.25)
+    assert (ss.kind, ss.stimulus, ss.rotational) == ("solids", "solid_strain", False)
+    np.testing.assert_array_equal(ss.edof(_dofs(5), 3)[0], [0, 1, 2, 6, 7, 8, 12, 13, 14, 18, 19, 20])
+    B = _tet_b_by_hand()
+    D = solids.elasticity_matrix(1.0, 0.25)[0]
+    E = np.array([100.0, 3.0])
+    K = ss.matrices(E)
+    np.testing.assert_allclose(K[0], 400.0 * B.T @ D @ B, rtol=1e-12, atol=1e-13)
+    np.testing.assert_array_equal(ss.matrices(E, np.array([1])), K[1:])
+    np.testing.assert_array_equal(ss.coefficients(E)[0], E)
+    ue = np.column_stack([1e-3 * nodes[ss.conn][:, :, 0], np.zeros((2, 4)), np.zeros((2, 4))])
+    ue = np.stack([ue[:, :4], ue[:, 4:8], ue[:, 8:]], axis=2).reshape(2, 12)
+    rec = ss.recover(E, ue)
+    np.testing.assert_allclose(rec["solid_stress"][:, 0], [0.12, 3.0 * 1.2e-3], rtol=1e-10)
+
+
+def test_element_set_interface_defaults():
+    es = elements.ElementSet()
+    es.conn = np.array([[0, 2]])
+    assert len(es) == 1 and es.kind == "?" and es.stimulus == "?" and es.linear is True
+    assert es.rotational is False and es.stiffens_rotations is False and es.sparse_terms is False
+    np.testing.assert_array_equal(es.edof(_dofs(3), 3), [np.r_[0:6, 12:18]])
+    for f in (es.unit_terms, lambda: es.coefficients(None), lambda: es.recover(None, None)):
+        with pytest.raises(NotImplementedError):
+            f()
+    assert es.keep_only([0]) is None
+
+
+# ------------------------------------------------------------------------------------------ benchmark models
+def test_rectangle_mesh_and_lumped_pressure_by_hand():
+    """2 × 1 mesh of a 2 × 1 rectangle: node (i, j) = i·2 + j, cells split from (i, j) to (i+1, j+1)."""
+    nodes, conn = benchmark_models.rectangle_mesh(2.0, 1.0, 2, 1)
+    np.testing.assert_allclose(nodes, [[0, 0, 0], [0, 1, 0], [1, 0, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0]])
+    np.testing.assert_array_equal(conn, [[0, 2, 3], [2, 4, 5], [0, 3, 1], [2, 5, 3]])
+    # q = 3 N/mm² on triangles of area ½: q·A/3 = ½ N to each corner per triangle, along the +z normal
+    F = benchmark_models.lumped_pressure(nodes, conn, 3.0)
+    np.testing.assert_allclose(F, [[0, 0, 0.5 * k] for k in (2, 1, 3, 3, 1, 2)], atol=1e-15)
+    F = benchmark_models.lumped_pressure(nodes, conn, 3.0, direction=[0, -1, 0])
+    np.testing.assert_allclose(F, [[0, -0.5 * k, 0] for k in (2, 1, 3, 3, 1, 2)], atol=1e-15)
+    n2, c2 = benchmark_models.cylinder_mesh(2.0, 5.0, np.pi / 6, 1, 1)
+    np.testing.assert_allclose(n2, [[0, 0, 2], [0, 1, np.sqrt(3)], [5, 0, 2], [5, 1, np.sqrt(3)]], atol=1e-15)
+    from femurbook.fe.geometry import triangle_normals
+    assert np.all(triangle_normals(n2, c2)[:, 2] > 0)
+
+
+def test_square_plate_supports_and_loads():
+    """n = 4, a = 2: centre node (2, 2) = 12; the reactions carry the whole load q·a² (or P); "hard" fixes the
+    rotation about each edge's normal, "clamped" every DOF of the edges."""
+    with pytest.raises(FemurbookError, match=r"^the plate mesh needs an even number of cells per side, got 3$"):
+        benchmark_models.square_plate(3)
+    with pytest.raises(FemurbookError, match=r'^support must be "simple", "hard" or "clamped", got \'free\'$'):
+        benchmark_models.square_plate(2, support="free")
+    w = {}
+    for support in ("simple", "hard", "clamped"):
+        for load in ("uniform", "point"):
+            s, c = benchmark_models.square_plate(4, support, load)
+            assert c == 12
+            r = s.solve()
+            np.testing.assert_allclose(r.reactions[:, 2].sum(), 4e-4, rtol=1e-9)
+            x, y = s.nodes[:, 0], s.nodes[:, 1]
+            xe, ye = np.isclose(x, 0) | np.isclose(x, 2), np.isclose(y, 0) | np.isclose(y, 2)
+            np.testing.assert_array_equal(r.displacement[xe | ye], 0.0)
+            mid_x = xe & ~ye                                   # edge nodes along x = const, not corners
+            if support == "simple":
+                assert np.all(np.abs(r.rotation[mid_x, 0]) > 0) and np.all(np.abs(r.rotation[mid_x, 1]) > 0)
+            if support == "hard":
+                np.testing.assert_array_equal(r.rotation[xe, 0], 0.0)
+                np.testing.assert_array_equal(r.rotation[ye, 1], 0.0)
+                assert np.all(np.abs(r.rotation[mid_x, 1]) > 0)
+            if support == "clamped":
+                np.testing.assert_array_equal(r.rotation[xe | ye], 0.0)
+            w[support, load] = -r.displacement[c, 2]
+    # D = E t³/12(1 − ν²) = 1.6e-6 N·mm: Navier's centre deflections α q a⁴/D = 4.06 (α = 0.00406) and
+    # α P a²/D = 11.6 (α = 0.0116); clamped 1.26 and 5.6. The 4 × 4 mesh is within 12 % of each
+    for (sup, load), ref in {("simple", "uniform"): 4.06, ("simple", "point"): 11.6, ("clamped", "uniform"): 1.26,
+                             ("clamped", "point"): 5.6}.items():
+        assert w[sup, load] == pytest.approx(ref, rel=0.12)
+
+
+def test_straight_cantilever_against_beam_theory():
+    """ν = 0, L = 6, b = 0.2, t = 0.1, E = 1e7, unit loads. Extension PL/EA = 3e-5 (the CST's uniform stress is
+    exact); in-plane PL³/3EI with I = t b³/12: 0.108; out-of-plane with I = b t³/12: 0.432; twist TL/GJ with the
+    Kirchhoff strip's J = b t³/3 and G = E/2: 0.018."""
+    for membrane in ("cst", "opt"):
+        _, r, v = benchmark_models.straight_cantilever("extension", membrane=membrane, nu=0.0)
+        assert v == pytest.approx(3e-5, rel=1e-9 if membrane == "cst" else 1e-3)
+    _, r, v = benchmark_models.straight_cantilever("in-plane", nu=0.0)
+    assert v == pytest.approx(0.108, rel=0.01)
+    _, r, v = benchmark_models.straight_cantilever("out-of-plane", nu=0.0)
+    assert v == pytest.approx(0.432, rel=0.005)
+    np.testing.assert_allclose(r.reactions[:, 2].sum(), -1.0, rtol=1e-9)       # the unit load, split over the tip
+    _, r, v = benchmark_models.straight_cantilever("twist", nu=0.0)
+    assert v == pytest.approx(0.018, rel=0.02)
+    np.testing.assert_allclose(r.reactions[:, 2].sum(), 0.0, atol=1e-9)         # a couple: no net force
+    with pytest.raises(FemurbookError, match=r"^unknown cantilever load 'bend'$"):
+        benchmark_models.straight_cantilever("bend")
+
+
+def test_scordelis_lo_roof_8x8():
+    """The converged quarter-roof value 0.3024 (MacNeal & Harder 1985); an 8 × 8 OPT/DKT mesh is within 2 %, and
+    the self-weight q·(curved area) = 90·25·(2π/9)·25 is carried by the diaphragm."""
+    s, r, v = benchmark_models.scordelis_lo(8)
+    assert v == pytest.approx(0.3024, rel=0.02)
+    area = 25.0 * np.radians(40.0) * 25.0
+    np.testing.assert_allclose(r.reactions[:, 2].sum(), 90.0 * area, rtol=0.01)
