@@ -422,6 +422,9 @@ def test_flat_shell_blocks_are_the_membrane_and_the_plate():
     km[0][np.ix_(m, m)] = 0.0
     kb[0][np.ix_(b, b)] = 0.0
     assert np.abs(km).max() < 1e-14 and np.abs(kb).max() < 1e-14
+    km1, kb1 = shells.element_matrices(xyz, E, nu, "opt")            # one (3, 3) triangle: a batch of one
+    assert km1.shape == (1, 18, 18)
+    np.testing.assert_allclose(km1[0][np.ix_(m, m)], membranes.opt_membrane(GENERAL, 1.0, E, nu), rtol=1e-12, atol=1e-13)
     km_c, kb_d = shells.element_matrices(xyz[None], E, nu, "cst", "dkmt", thickness=[0.3])
     np.testing.assert_allclose(km_c[0][np.ix_(m, m)], membranes.membrane_batch(GENERAL[None], [E], [nu], "cst")[0],
                                rtol=1e-12, atol=1e-15)
@@ -586,6 +589,13 @@ def test_cantilever_along_x_tells_iy_from_iz_and_its_section_forces():
     u = _cantilever_tip(K, np.r_[2.0, P, 0, 0, 0, 0])
     s = beams.beam3s(xa, xb, np.r_[np.zeros(6), u], E, G, A, Iy, Iz, J)
     np.testing.assert_allclose(s, [[2.0, P, 0, 0, 0, P * L], [2.0, P, 0, 0, 0, 0]], atol=1e-12)
+    # a tip torque Tq: the section torque is Tq at both ends (G·J = 120, twist Tq·L/GJ)
+    u = _cantilever_tip(K, np.r_[0, 0, 0, 0.6, 0, 0])
+    assert u[3] == pytest.approx(0.6 * L / (G * J), rel=1e-12)
+    np.testing.assert_allclose(beams.beam3s(xa, xb, np.r_[np.zeros(6), u], E, G, A, Iy, Iz, J),
+                               [[0, 0, 0, 0.6, 0, 0], [0, 0, 0, 0.6, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(beams.beam3s(xa, xb, np.r_[np.zeros(9), 0.1, 0, 0], E, G, A, Iy, Iz, J)[1],
+                               [0, 0, 0, G * J * 0.1 / L, 0, 0], atol=1e-12)
     # a skew beam: the same forces in its own axes
     R = beams.local_frames([[1.0, 2.0, 2.0]])[0]
     Ks = beams.beam3e(xa, np.array([2.0, 4.0, 4.0]) / 3, E, G, A, Iy, Iz, J)
@@ -778,6 +788,17 @@ def test_check_tets_names_the_bad_element_and_recover_by_hand():
     with pytest.raises(FemurbookError, match=r"^solid element 0 \(nodes \[0, 1, 2, 3\]\) is degenerate \(flat or "
                                              r"collapsed\): its corner 4"):
         solids.check_tets(flat, np.array([[0, 1, 2, 3]]))
+    # the threshold is 1e-9·s³, s the largest corner offset from the centroid, whatever the position
+    far = TET / 4 + [1e4, -3e4, 2e4]
+    solids.check_tets(far, np.array([[0, 1, 2, 3]]))
+    # legs 100 and a height h: 6V = 1e4·h against 1e-9·75³ = 4.2e-4 (s = 75 from the centroid (25, 25, h/4))
+    for h, ok in ((1e-6, True), (1e-8, False)):
+        sliver = np.array([[0.0, 0, 0], [100.0, 0, 0], [0.0, 100, 0], [0.0, 0, h]])
+        if ok:
+            solids.check_tets(sliver, np.array([[0, 1, 2, 3]]))
+        else:
+            with pytest.raises(FemurbookError, match="is degenerate"):
+                solids.check_tets(sliver, np.array([[0, 1, 2, 3]]))
     # von Mises: uniaxial σ → σ, pure shear τ → √3 τ, hydrostatic → 0
     s = np.array([[100.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 10.0, 0], [5.0, 5.0, 5.0, 0, 0, 0], [0, 0, 0, 0, 0, 10.0]])
     np.testing.assert_allclose(solids.von_mises(s), [100.0, 10 * np.sqrt(3), 0.0, 10 * np.sqrt(3)], atol=1e-12)
@@ -944,6 +965,9 @@ def test_rectangle_mesh_and_lumped_pressure_by_hand():
     nodes, conn = benchmark_models.rectangle_mesh(2.0, 1.0, 2, 1)
     np.testing.assert_allclose(nodes, [[0, 0, 0], [0, 1, 0], [1, 0, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0]])
     np.testing.assert_array_equal(conn, [[0, 2, 3], [2, 4, 5], [0, 3, 1], [2, 5, 3]])
+    _, c22 = benchmark_models.rectangle_mesh(1.0, 1.0, 2, 2)      # cells in the order (0,0) (0,1) (1,0) (1,1)
+    np.testing.assert_array_equal(c22[:4], [[0, 3, 4], [1, 4, 5], [3, 6, 7], [4, 7, 8]])
+    np.testing.assert_array_equal(c22[4:], [[0, 4, 1], [1, 5, 2], [3, 7, 4], [4, 8, 5]])
     # q = 3 N/mm² on triangles of area ½: q·A/3 = ½ N to each corner per triangle, along the +z normal
     F = benchmark_models.lumped_pressure(nodes, conn, 3.0)
     np.testing.assert_allclose(F, [[0, 0, 0.5 * k] for k in (2, 1, 3, 3, 1, 2)], atol=1e-15)
@@ -969,6 +993,7 @@ def test_square_plate_supports_and_loads():
             assert c == 12
             r = s.solve()
             np.testing.assert_allclose(r.reactions[:, 2].sum(), 4e-4, rtol=1e-9)
+            np.testing.assert_allclose(r.reactions[:, :2].sum(axis=0), 0.0, atol=1e-15)   # a transverse load only
             x, y = s.nodes[:, 0], s.nodes[:, 1]
             xe, ye = np.isclose(x, 0) | np.isclose(x, 2), np.isclose(y, 0) | np.isclose(y, 2)
             np.testing.assert_array_equal(r.displacement[xe | ye], 0.0)
