@@ -194,6 +194,8 @@ def test_membrane_strain_of_a_linear_field(membrane):
 def test_material_checks_name_the_element():
     with pytest.raises(FemurbookError, match=r"^E must be positive \(MPa\); element 1 has -2\.0$"):
         membranes._check_material([1.0, -2.0, 0.0], 0.3, 3)
+    with pytest.raises(FemurbookError, match=r"^E must be positive \(MPa\); element 1 has 0\.0$"):
+        membranes._check_material([1.0, 0.0, -2.0], 0.3, 3)                # zero is not positive either
     with pytest.raises(FemurbookError, match=r"^Poisson's ratio nu must lie in \(-1, 0\.5\); element 2 has 0\.5$"):
         membranes._check_material(1.0, [0.0, 0.49, 0.5], 3)
     with pytest.raises(FemurbookError, match=r"^Poisson's ratio nu must lie in \(-1, 0\.5\); element 0 has -1\.0$"):
