@@ -793,6 +793,9 @@ def test_check_tets_names_the_bad_element_and_recover_by_hand():
     # the threshold is 1e-9·s³, s the largest corner offset from the centroid, whatever the position
     far = TET / 4 + [1e4, -3e4, 2e4]
     solids.check_tets(far, np.array([[0, 1, 2, 3]]))
+    # each element against its own size: a 1e-3 copy of TET beside TET is no sliver
+    both = np.vstack([TET, TET * 1e-3 + [5.0, 5.0, 5.0]])
+    solids.check_tets(both, np.array([[0, 1, 2, 3], [4, 5, 6, 7]]))
     # legs 100 and a height h: 6V = 1e4·h against 1e-9·75³ = 4.2e-4 (s = 75 from the centroid (25, 25, h/4))
     for h, ok in ((1e-6, True), (1e-8, False)):
         sliver = np.array([[0.0, 0, 0], [100.0, 0, 0], [0.0, 100, 0], [0.0, 0, h]])
