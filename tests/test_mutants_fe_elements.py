@@ -118,7 +118,8 @@ def test_cst_membrane_batch_is_cst_plus_its_drilling_spring():
         membranes.membrane_batch(RIGHT[None], np.array([1.0]), np.array([0.0]), "q4")
 
 
-@pytest.mark.parametrize("xy", [RIGHT, GENERAL])
+# x13² + 2·y13 = 0 on the last one: the side lengths enter squared, whatever the signs
+@pytest.mark.parametrize("xy", [RIGHT, GENERAL, np.array([[0.0, 0.0], [2.0, 0.5], [-2.0, 2.0]])])
 def test_opt_has_three_rigid_modes_and_the_constant_strain_energy(xy):
     """OPT (9 × 9): exactly 3 zero eigenvalues (two translations, the rotation with θ_i = θ), rank 6; a
     linear field with θ_i its rotation stores t·A·εᵀDε and the nodal forces balance."""
@@ -899,6 +900,11 @@ def test_shell_set_with_transverse_shear_rebuilds_at_the_new_thickness():
     np.testing.assert_allclose(K, t[:, None, None] * km + kb, rtol=1e-13, atol=1e-15)
     np.testing.assert_array_equal(ss.kb_thickness, t)
     np.testing.assert_array_equal(ss.matrices(t, np.array([1])), K[1:])
+    t *= 2.0                                                 # the caller's array changed in place: rebuilt
+    np.testing.assert_array_equal(ss.kb_thickness, [0.4, 0.1])
+    km2, kb2 = shells.element_matrices(nodes[conn], 10.0, 0.3, "opt", "dkmt", thickness=t)
+    np.testing.assert_allclose(ss.matrices(t), t[:, None, None] * km2 + kb2, rtol=1e-13, atol=1e-15)
+    t /= 2.0
     ss.keep_only(np.array([0]))                              # a set that rebuilds keeps everything
     np.testing.assert_array_equal(ss.matrices(t), K)
     rec = ss.recover(t, np.zeros((2, 18)))
