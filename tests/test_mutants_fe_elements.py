@@ -426,7 +426,7 @@ def test_flat_shell_blocks_are_the_membrane_and_the_plate():
     kb[0][np.ix_(b, b)] = 0.0
     assert np.abs(km).max() < 1e-14 and np.abs(kb).max() < 1e-14
     km1, kb1 = shells.element_matrices(xyz, E, nu, "opt")            # one (3, 3) triangle: a batch of one
-    assert km1.shape == (1, 18, 18)
+    assert km1.shape == (1, 18, 18) and kb1.shape == (1, 18, 18)
     np.testing.assert_allclose(km1[0][np.ix_(m, m)], membranes.opt_membrane(GENERAL, 1.0, E, nu), rtol=1e-12, atol=1e-13)
     km_c, kb_d = shells.element_matrices(xyz[None], E, nu, "cst", "dkmt", thickness=[0.3])
     np.testing.assert_allclose(km_c[0][np.ix_(m, m)], membranes.membrane_batch(GENERAL[None], [E], [nu], "cst")[0],
@@ -1047,7 +1047,7 @@ def test_straight_cantilever_against_beam_theory():
 def test_scordelis_lo_roof_8x8():
     """The converged quarter-roof value 0.3024 (MacNeal & Harder 1985); an 8 × 8 OPT/DKT mesh is within 2 %, and
     the self-weight q·(curved area) = 90·25·(2π/9)·25 is carried by the diaphragm."""
-    s, r, v = benchmark_models.scordelis_lo(8)
+    _, r, v = benchmark_models.scordelis_lo(8)
     assert v == pytest.approx(0.3024, rel=0.02)
     area = 25.0 * np.radians(40.0) * 25.0
     np.testing.assert_allclose(r.reactions[:, 2].sum(), 90.0 * area, rtol=0.01)
