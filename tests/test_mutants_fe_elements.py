@@ -1051,3 +1051,22 @@ def test_scordelis_lo_roof_8x8():
     assert v == pytest.approx(0.3024, rel=0.02)
     area = 25.0 * np.radians(40.0) * 25.0
     np.testing.assert_allclose(r.reactions[:, 2].sum(), 90.0 * area, rtol=0.01)
+
+
+def test_a_facet_is_refused_by_its_shape_not_its_size():
+    """A triangle is refused when |(x1 − x0) × (x2 − x0)| ≤ 1e-12·max(|x1 − x0|, |x2 − x0|)²: the sine of its
+    angles, whatever its size, and each triangle of a batch by its own sides."""
+    def ok(*tris):
+        shells.local_frame(np.array(tris, dtype=float))
+
+    def refused(*tris):
+        with pytest.raises(GeometryError, match="degenerate triangle"):
+            shells.local_frame(np.array(tris, dtype=float))
+
+    ok([[0, 0, 0], [1e-7, 0, 0], [0, 1e-7, 0]])                     # tiny but well shaped
+    ok([[0, 0, 0], [1e3, 0, 0], [0, 1e-7, 0]])                      # |n| = 1e-4 > 1e-12·1e6
+    refused([[0, 0, 0], [1e3, 0, 0], [0, 1e-11, 0]])                # |n| = 1e-8 < 1e-6
+    # the sides from node 1: (1, 0) and (2, h): the threshold is 1e-12·2² = 4e-12 against |n| = h
+    refused([[0, 0, 0], [1, 0, 0], [2, 2e-12, 0]])
+    ok([[0, 0, 0], [1, 0, 0], [2, 8e-12, 0]])
+    ok([[0, 0, 0], [1e3, 0, 0], [0, 1e3, 0]], [[0, 0, 0], [5e-4, 0, 0], [0, 5e-4, 0]])
