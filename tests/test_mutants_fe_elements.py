@@ -1070,3 +1070,28 @@ def test_a_facet_is_refused_by_its_shape_not_its_size():
     refused([[0, 0, 0], [1, 0, 0], [2, 2e-12, 0]])
     ok([[0, 0, 0], [1, 0, 0], [2, 8e-12, 0]])
     ok([[0, 0, 0], [1e3, 0, 0], [0, 1e3, 0]], [[0, 0, 0], [5e-4, 0, 0], [0, 5e-4, 0]])
+
+
+def test_surface_strains_defaults_one_facet_and_a_bad_thickness():
+    """One (3, 3) facet in z = 0 with the defaults (OPT, DKT): u_x = 1e-3·x gives 1e-3 on both faces; a
+    non-finite thickness is named."""
+    xyz = np.array([[0.0, 0, 0], [2.0, 0, 0], [0.0, 1, 0]])
+    ue = np.zeros(18)
+    ue[0::6] = 1e-3 * xyz[:, 0]
+    out = shells.surface_strains(xyz, 0.5, ue)
+    np.testing.assert_allclose(out["top"], [[1e-3, 0, 0]], atol=1e-15)
+    np.testing.assert_allclose(out["max_abs_principal"], [1e-3], rtol=1e-12)
+    assert "transverse_shear" not in out
+    with pytest.raises(FemurbookError, match=r"^thickness must be finite$"):
+        shells.surface_strains(xyz, np.nan, ue)
+
+
+def test_beam_surface_strains_of_two_beams_each_by_its_own_ends():
+    """Two beams along x, L = 1, r = 1: θz = ∓½ (κ = 1) and θz = ∓1 (κ = 2). The tie is |ε| ≤ 1e-9·r|κ|:
+    ε = −1.5e-9 is a tie on the second beam (2e-9) and not on the first (1e-9)."""
+    u = np.zeros((2, 12))
+    u[0, 5], u[0, 11], u[1, 5], u[1, 11] = -0.5, 0.5, -1.0, 1.0
+    u[:, 6] = -1.5e-9
+    out = beams.surface_strains(np.ones(2), np.tile(np.eye(3), (2, 1, 1)), np.ones(2), u)
+    np.testing.assert_allclose(out["bending"], [[1.0, 1.0], [2.0, 2.0]], rtol=1e-15)
+    np.testing.assert_allclose(out["surface"], [-(1.0 + 1.5e-9), 2.0 + 1.5e-9], rtol=1e-15)
