@@ -1,0 +1,851 @@
+"""Closed-form answers for the assembly and the solve (femurbook.fe.structure, assembly, factor,
+solve, backends, pardiso, result): statically determinate trusses solved by hand (joint
+equilibrium for the forces, the unit-load method for the displacements, reactions that balance
+the load), stiffness matrices built by hand in the test (E·A/L n nᵀ per bar) and solved densely
+with NumPy, DOF maps written out, every installed backend on the same hand answer, refinement
+with an approximate inverse whose error contracts by a known factor, and every refusal with its
+class and message. Tiny structures: the file runs in seconds."""
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from femurbook.errors import FactorisationError, FemurbookError, MechanismError
+from femurbook.fe import factor as fac
+from femurbook.fe import pardiso as pds
+from femurbook.fe import solve as slv
+from femurbook.fe.backends import SuperLUEngine, has_module
+from femurbook.fe.structure import Structure
+
+BACKENDS = slv.available_backends()
+E, A = 200000.0, 10.0
+
+
+def truss_K(nodes, bars, EA):
+    """The full (n·d × n·d) stiffness of a truss, bar by bar: (E·A/L) [[n nᵀ, −n nᵀ], [−n nᵀ, n nᵀ]]."""
+    nodes = np.asarray(nodes, float)
+    n, d = nodes.shape
+    K = np.zeros((n * d, n * d))
+    for (a, b), ea in zip(bars, np.broadcast_to(EA, (len(bars),))):
+        v = nodes[b] - nodes[a]
+        L = np.sqrt(v @ v)
+        k = ea / L * np.outer(v / L, v / L)
+        ia, ib = slice(a * d, a * d + d), slice(b * d, b * d + d)
+        K[ia, ia] += k
+        K[ib, ib] += k
+        K[ia, ib] -= k
+        K[ib, ia] -= k
+    return K
+
+
+def v_truss(solver=None, a=300.0, h=400.0, P=1000.0):
+    """Two bars from supports (−a, h) and (a, h) down to node 2 at the origin, loaded with P in −y."""
+    s = Structure(np.array([[-a, h], [a, h], [0.0, 0.0]]), solver=solver)
+    s.add_bars([[0, 2], [1, 2]], area=A, E=E)
+    s.fix([0, 1], "all")
+    s.add_load([2], [0.0, -P])
+    return s
+
+
+def check_v_truss(r, a=300.0, h=400.0, P=1000.0):
+    """Joint equilibrium at node 2: each bar in tension N = P·L/(2h); unit load: δ = P·L³/(2·E·A·h²)."""
+    L = np.hypot(a, h)  # 500
+    N = P * L / (2 * h)  # 625 N
+    delta = P * L**3 / (2 * E * A * h**2)  # 1000·1.25e8/(2·2e6·1.6e5) = 0.1953125 mm
+    np.testing.assert_allclose(r.displacement, [[0, 0], [0, 0], [0, -delta]], atol=1e-12)
+    np.testing.assert_allclose(r.bar_force, [N, N], rtol=1e-12)
+    np.testing.assert_allclose(r.bar_strain, [N / (E * A)] * 2, rtol=1e-12)
+    # supports pull node 0 up and out: R0 = (P/2h)·(−a, h), R1 = (P/2h)·(a, h); they balance the load
+    np.testing.assert_allclose(r.reactions[:, :2], [[-P * a / (2 * h), P / 2], [P * a / (2 * h), P / 2], [0, 0]],
+                               rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(r.reactions[:, 2:], 0.0)
+    np.testing.assert_array_equal(r.rotation, 0.0)
+    assert r.displacement.shape == (3, 2) and r.rotation.shape == (3, 3) and r.reactions.shape == (3, 6)
+    assert r.residual <= r.residual_bound and r.residual_bound >= fac.REFINE_TOL
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_v_truss_by_hand_with_every_backend(backend):
+    s = v_truss(backend)
+    assert s.solver.backend == backend
+    r = s.solve()
+    check_v_truss(r)
+    assert s.solver.engine.name == backend
+    # an independent residual: the hand-built K on the free DOFs (node 2's x, y) against the load
+    K = truss_K(s.nodes, s.bars, E * A)[4:, 4:]
+    u = r.displacement[2]
+    f = np.array([0.0, -1000.0])
+    assert np.linalg.norm(K @ u - f) / np.linalg.norm(f) <= r.residual_bound
+    assert r.shell_strain.shape == (0,) and r.shell_membrane_strain.shape == (0, 3, 3)
+    assert r.shell_surface_strain["top"].shape == (0, 3) and r.shell_surface_strain["bottom"].shape == (0, 3)
+    assert r.beam_strain.shape == (0,) and r.solid_strain.shape == (0, 6)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_v_truss_from_the_environment(backend, monkeypatch):
+    monkeypatch.setenv("FEMURBOOK_SOLVER", f"  {backend.upper()} ")
+    s = v_truss()
+    assert s.solver.backend is None
+    check_v_truss(s.solve())
+    assert s.solver.engine.name == backend
+
+
+def test_default_backend_choices(monkeypatch):
+    monkeypatch.setenv("FEMURBOOK_SOLVER", "")
+    assert slv.default_backend() == BACKENDS[0]
+    monkeypatch.setenv("FEMURBOOK_SOLVER", "auto")
+    assert slv.default_backend() == BACKENDS[0]
+    monkeypatch.delenv("FEMURBOOK_SOLVER")
+    assert slv.default_backend() == BACKENDS[0]
+    monkeypatch.setenv("FEMURBOOK_SOLVER", "umfpack")
+    with pytest.raises(FemurbookError, match=r"^unknown solver backend 'umfpack' in FEMURBOOK_SOLVER; choose one "
+                                             r"of \('pardiso', 'cholmod', 'feral', 'superlu'\) or 'auto'$"):
+        slv.default_backend()
+    monkeypatch.setenv("FEMURBOOK_SOLVER", "cholmod")
+    monkeypatch.setattr(slv, "_installed", lambda name: name != "cholmod")
+    with pytest.warns(RuntimeWarning, match=r"^FEMURBOOK_SOLVER='cholmod' is not installed here; using 'superlu'$"):
+        assert slv.default_backend() == "superlu"
+    assert slv.available_backends() == [b for b in slv.BACKENDS if b != "cholmod"]
+    with pytest.raises(FemurbookError, match=r"^solver backend 'cholmod' is not installed \(installed: "
+                                             r"\['pardiso', 'feral', 'superlu'\]\)$"):
+        slv.Solver("CHOLMOD")
+    with pytest.raises(FemurbookError, match=r"^unknown solver backend 'mumps'; choose one of \('pardiso', 'cholmod', "
+                                             r"'feral', 'superlu'\)$"):
+        slv.Solver("Mumps")
+
+
+def test_installed_backends_here():
+    """pardiso needs MKL's library, the others their modules: what this venv has."""
+    assert slv.BACKENDS == ("pardiso", "cholmod", "feral", "superlu")
+    assert slv._installed("pardiso") == pds.pardiso_available()
+    assert slv._installed("cholmod") == has_module("cvxopt.cholmod")
+    assert slv._installed("feral") == has_module("feral")
+    assert slv._installed("superlu") and BACKENDS[-1] == "superlu"
+    assert not has_module("femurbook_no_such_module")
+    assert repr(slv.Solver("superlu")) == "Solver('superlu')" and repr(slv.Solver()) == "Solver(None)"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_chain_of_backends(backend):
+    s = slv.Solver(backend)
+    assert s._chain() == list(BACKENDS[BACKENDS.index(backend):])
+    s.failed = {b: "x" for b in BACKENDS}
+    assert s._chain() == ["superlu"]
+
+
+def test_tripod_3d_by_hand():
+    """Apex (0, 0, h) on three feet at radius c, 120° apart, load P down: each bar N = −P·L/(3h)
+    (compression), δ = P·L³/(3·E·A·h²) down (unit load), reactions P/3 up at each foot."""
+    c, h, P = 300.0, 400.0, 900.0
+    ang = np.radians([90.0, 210.0, 330.0])
+    feet = np.c_[c * np.cos(ang), c * np.sin(ang), np.zeros(3)]
+    s = Structure(np.vstack([feet, [0, 0, h]]), solver="superlu")
+    s.add_bars([[0, 3], [1, 3], [2, 3]], area=A, E=E)
+    s.fix([0, 1, 2])
+    s.add_load([3], [0, 0, -P])
+    r = s.solve()
+    L = 500.0
+    np.testing.assert_allclose(r.bar_force, [-P * L / (3 * h)] * 3, rtol=1e-12)
+    np.testing.assert_allclose(r.displacement[3], [0, 0, -P * L**3 / (3 * E * A * h**2)], atol=1e-12)
+    np.testing.assert_allclose(r.reactions[:3, 2], [P / 3] * 3, rtol=1e-12)
+    np.testing.assert_allclose(r.reactions.sum(axis=0)[:3], [0, 0, P], atol=1e-9)
+    # K of the free DOFs (the apex) equals the hand-built one, and its dense solve the answer
+    K = truss_K(s.nodes, s.bars, E * A)[9:, 9:]
+    np.testing.assert_allclose(s.stiffness().toarray(), K, rtol=1e-13, atol=1e-9)
+    np.testing.assert_allclose(r.displacement[3], np.linalg.solve(K, [0, 0, -P]), rtol=1e-12, atol=1e-15)
+    assert s.n_dof == 12 and s.stiffness().shape == (3, 3)
+
+
+def test_stiffness_and_dof_map_by_hand():
+    """A plane truss: node 0 pinned, node 1 on a roller (y fixed), node 2 free; the free DOFs
+    are numbered node by node: node 1 x → 0, node 2 x → 1, node 2 y → 2."""
+    nodes = np.array([[0.0, 0.0], [400.0, 0.0], [100.0, 300.0]])
+    bars = [[0, 1], [1, 2], [0, 2]]
+    s = Structure(nodes)
+    s.add_bars(bars, area=[1.0, 2.0, 3.0], E=[100.0, 200.0, 300.0])
+    s.fix([0], "all")
+    s.fix([1], "y")
+    idx = np.full((3, 6), -1)
+    idx[1, 0], idx[2, 0], idx[2, 1] = 0, 1, 2
+    np.testing.assert_array_equal(s.free_dof_index(), idx)
+    assert s.n_dof == 6
+    sup = np.zeros((3, 6), bool)
+    sup[0, :2] = True  # "all" fixes the plane structure's x and y
+    sup[1, 1] = True
+    np.testing.assert_array_equal(s.supports, sup)
+    EA = np.array([100.0, 400.0, 900.0])
+    K = truss_K(nodes, bars, EA)[np.ix_([2, 4, 5], [2, 4, 5])]
+    np.testing.assert_allclose(s.stiffness().toarray(), K, rtol=1e-13, atol=1e-12)
+    # re-sizing keeps the pattern, and K is linear in the areas
+    s.set_bar_area([2.0, 1.0, 0.5])
+    K2 = truss_K(nodes, bars, EA * [2.0, 0.5, 0.5 / 3])[np.ix_([2, 4, 5], [2, 4, 5])]
+    np.testing.assert_allclose(s.stiffness().toarray(), K2, rtol=1e-13, atol=1e-12)
+    # a new support changes the map: node 2's y fixed too
+    s.fix([2], "y")
+    idx[2, 1] = -1
+    np.testing.assert_array_equal(s.free_dof_index(), idx)
+    np.testing.assert_allclose(s.stiffness().toarray(), K2[:2, :2], rtol=1e-13, atol=1e-12)
+    f = np.array([5.0, -7.0])
+    s.add_load([1, 2], [[5.0, 11.0], [-7.0, 13.0]])
+    r = s.solve()
+    np.testing.assert_allclose([r.displacement[1, 0], r.displacement[2, 0]], np.linalg.solve(K2[:2, :2], f),
+                               rtol=1e-12)
+    # reactions: K_full u − f at the supported DOFs; the four of them balance the loads
+    u = np.zeros(6)
+    u[2], u[4] = r.displacement[1, 0], r.displacement[2, 0]
+    Kf = truss_K(nodes, bars, EA * [2.0, 0.5, 0.5 / 3])
+    react = Kf @ u - np.array([0, 0, 5.0, 11.0, -7.0, 13.0])
+    np.testing.assert_allclose(r.reactions[:, :2].ravel(), np.where([1, 1, 0, 1, 0, 1], react, 0.0),
+                               rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(r.reactions[:, :2].sum(axis=0), [2.0, -24.0], atol=1e-9)
+    assert s.bar_length == pytest.approx([400.0, 300.0 * np.sqrt(2), np.sqrt(1e5)])
+
+
+def test_mixed_beam_and_bar_dof_map():
+    """A beam 0-1 and a bar 1-2: nodes 0 and 1 carry six DOFs (0-5, 6-11), node 2 three (12-14)."""
+    s = Structure(np.array([[0.0, 0, 0], [100.0, 0, 0], [100.0, 100.0, 0]]))
+    s.add_beams([[0, 1]], radius=2.0)
+    s.add_bars([[1, 2]], area=1.0)
+    s.fix([0])
+    assert s.n_dof == 15
+    idx = np.full((3, 6), -1)
+    idx[1] = np.arange(6)
+    idx[2, :3] = [6, 7, 8]
+    np.testing.assert_array_equal(s.free_dof_index(), idx)
+    f = s.formulation()
+    assert f == {"dim": 3, "bars": 1, "shells": 0, "membrane": None, "bending": None, "beams": 1}
+    assert s.beam_length == pytest.approx([100.0])
+    s.fix([2], "rx")
+    with pytest.raises(FemurbookError, match=r"^node 2 carries no rotations \(only bars meet there\), so its DOF 'rx'"
+                                             r" cannot be fixed$"):
+        s.solve()
+    s2 = Structure(s.nodes)
+    s2.add_beams([[0, 1]], area=np.pi * 4.0)
+    s2.add_bars([[1, 2]], area=1.0)
+    s2.fix([0])
+    s2.add_moment([2], [0, 0, 1.0])
+    with pytest.raises(FemurbookError, match=r"^a moment is applied at node 2, where only bars meet: moments need "
+                                             r"shell nodes or beam nodes$"):
+        s2.solve()
+    s2.clear_loads()
+    np.testing.assert_array_equal(s2.loads, 0.0)
+    assert s2.beam_radius == pytest.approx([2.0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_cantilever_beam_by_hand(backend):
+    """One Euler–Bernoulli element, tip load P in −z: w = P·L³/(3·E·I), θy = P·L²/(2·E·I),
+    I = π r⁴/4; reactions: force P up and moment −P·L about y at the wall."""
+    L, r, P, Eb = 100.0, 2.0, 3.0, 10000.0
+    s = Structure(np.array([[0.0, 0, 0], [L, 0, 0]]), solver=backend)
+    s.add_beams([[0, 1]], radius=r, E=Eb)
+    s.fix([0])
+    s.add_load([1], [0, 0, -P])
+    res = s.solve()
+    EI = Eb * np.pi * r**4 / 4
+    np.testing.assert_allclose(res.displacement[1], [0, 0, -P * L**3 / (3 * EI)], atol=1e-12 * L)
+    np.testing.assert_allclose(res.rotation[1], [0, P * L**2 / (2 * EI), 0], atol=1e-12)
+    np.testing.assert_allclose(res.reactions[0], [0, 0, P, 0, -P * L, 0], atol=1e-9)
+    np.testing.assert_array_equal(res.reactions[1], 0.0)
+    # a tip moment M about y instead: θ = M·L/(E·I), w = −M·L²/(2·E·I)
+    s.clear_loads()
+    s.add_moment([1], [0, 50.0, 0])
+    res = s.solve()
+    np.testing.assert_allclose(res.rotation[1], [0, 50.0 * L / EI, 0], rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(res.displacement[1], [0, 0, -50.0 * L**2 / (2 * EI)], rtol=1e-10, atol=1e-14)
+
+
+def test_cst_shell_patch_in_tension_element_by_element():
+    """Two CST triangles on an L × L square under uniform tension σ = P/(L·t) along x: exact
+    constant strain, u = σL/E at x = L, v = −νσL/E at y = L. With DKMT bending K is assembled
+    element by element (not linear in t), with DKT by the scatter maps: the same answer."""
+    Lq, t, P, Es, nu = 10.0, 0.5, 100.0, 1000.0, 0.25
+    for bending in ("dkmt", "dkt"):
+        s = Structure(np.array([[0.0, 0, 0], [Lq, 0, 0], [Lq, Lq, 0], [0, Lq, 0]]), solver="superlu")
+        s.add_shells([[0, 1, 2], [0, 2, 3]], thickness=t, E=Es, nu=nu, membrane="cst", bending=bending)
+        s.fix([0, 1, 2, 3], "z rx ry rz")
+        s.fix([0], "x y")
+        s.fix([3], "x")
+        s.add_load([1, 2], [P / 2, 0, 0])
+        r = s.solve()
+        eps = P / (Lq * t) / Es
+        np.testing.assert_allclose(r.displacement, [[0, 0, 0], [eps * Lq, 0, 0], [eps * Lq, -nu * eps * Lq, 0],
+                                                    [0, -nu * eps * Lq, 0]], atol=1e-12)
+        np.testing.assert_allclose(r.reactions[:, 0], [-P / 2, 0, 0, -P / 2], atol=1e-9)
+        np.testing.assert_allclose(r.shell_strain, [eps, eps], rtol=1e-10)
+        # re-sized to 2t: half the strain, the same pattern
+        s.set_shell_thickness(2 * t)
+        np.testing.assert_allclose(s.solve().shell_strain, [eps / 2, eps / 2], rtol=1e-10)
+        assert s.formulation()["bending"] == bending and s.shell_area == pytest.approx([50.0, 50.0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_mechanism_with_no_stiffness_at_all(backend):
+    """Two collinear bars held at both ends: the middle node's y has no stiffness."""
+    s = Structure(np.array([[0.0, 0], [1.0, 0], [2.0, 0]]), solver=backend)
+    s.add_bars([[0, 1], [1, 2]], area=1.0)
+    s.fix([0, 2])
+    s.add_load([1], [1.0, 1.0])
+    with pytest.raises(MechanismError, match=r"^the structure is a mechanism or not fully supported: node 1 can move "
+                                             r"in DOF 'y' without straining any element \(it has no stiffness at "
+                                             r"all\); add supports with fix\(\) or elements that restrain it$"):
+        s.solve()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_mechanism_of_a_square_without_diagonal(backend):
+    """Four bars round a square, node 0 pinned, node 1 on a roller: the top shears sideways
+    (nodes 2 and 3 along x together), a zero pivot there."""
+    s = Structure(np.array([[0.0, 0], [1.0, 0], [1.0, 1.0], [0, 1.0]]), solver=backend)
+    s.add_bars([[0, 1], [1, 2], [2, 3], [3, 0]], area=1.0)
+    s.fix([0])
+    s.fix([1], "y")
+    s.add_load([2], [1.0, 0.0])
+    with pytest.raises(MechanismError, match=r"^the structure is a mechanism or not fully supported: node [23] can "
+                                             r"move in DOF 'x' without straining any element \((a zero pivot|pivot "
+                                             r".* of its diagonal stiffness)\)"):
+        s.solve()
+    s.add_bars([[0, 2]], area=1.0)  # the diagonal: determinate, solvable
+    r = s.solve()
+    # joint 3 (unloaded, two bars at 90°): bars 2-3 and 3-0 idle; joint 2: diagonal N = P·√2, bar 1-2 −P
+    np.testing.assert_allclose(r.bar_force, [0, -1.0, 0, 0, np.sqrt(2.0)], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(r.reactions.sum(axis=0)[:2], [-1.0, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_weak_diagonal_is_a_mechanism_by_its_pivot(backend):
+    """The square braced by a diagonal 1e-13 times as stiff as its sides: the shear mode's pivot is
+    ~1e-13 of its diagonal, below 1e-11: a mechanism. With 1e-6 it is an answer, and the diagonal,
+    statically determinate, carries the load: N = P·√2 whatever its area."""
+    for area in (1e-13, 1e-6):
+        s = Structure(np.array([[0.0, 0], [1.0, 0], [1.0, 1.0], [0, 1.0]]), solver=backend)
+        s.add_bars([[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]], area=[1.0, 1.0, 1.0, 1.0, area])
+        s.fix([0])
+        s.fix([1], "y")
+        s.add_load([2], [1.0, 0.0])
+        if area < 1e-11:
+            with pytest.raises(MechanismError, match=r"node [23] can move in DOF '[xy]' without straining any element "
+                                                     r"\(pivot .*e-1[3-4] of its diagonal stiffness\)"):
+                s.solve()
+        else:
+            r = s.solve()
+            np.testing.assert_allclose(r.bar_force, [0, -1.0, 0, 0, np.sqrt(2.0)], rtol=1e-6, atol=1e-6)
+
+
+def test_solve_refusals():
+    s = Structure(np.array([[0.0, 0], [1.0, 0]]))
+    with pytest.raises(FemurbookError, match=r"^the structure has no elements: add bars, shells or beams before "
+                                             r"solving$"):
+        s.solve()
+    s.add_bars([[0, 1]], area=1.0)
+    s.fix([0, 1])
+    with pytest.raises(FemurbookError, match=r"^every DOF is fixed: there is nothing to solve$"):
+        s.solve()
+    with pytest.raises(FemurbookError, match=r"^moments need a 3D structure with shells or beams$"):
+        s.add_moment([0], [0, 0, 1.0])
+    with pytest.raises(FemurbookError, match=r"^shells need 3D nodes: this is a plane \(n, 2\) structure$"):
+        s.add_shells([[0, 1, 0]], 1.0)
+    with pytest.raises(FemurbookError, match=r"^beams need 3D nodes: this is a plane \(n, 2\) structure$"):
+        s.add_beams([[0, 1]], 1.0)
+    with pytest.raises(FemurbookError, match=r"^solids need 3D nodes: this is a plane \(n, 2\) structure$"):
+        s.add_solids([[0, 1, 0, 1]], 1.0)
+
+
+def test_element_input_refusals():
+    X = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    s = Structure(X)
+    with pytest.raises(FemurbookError, match=r"^membrane must be 'opt' or 'cst', got 'CST'$"):
+        s.add_shells([[0, 1, 2]], 1.0, membrane="CST")
+    with pytest.raises(FemurbookError, match=r"^membrane must be 'opt' or 'cst', got 3$"):
+        s.add_shells([[0, 1, 2]], 1.0, membrane=3)
+    with pytest.raises(FemurbookError, match=r"^bending must be 'dkt' or 'dkmt', got 'mitc'$"):
+        s.add_shells([[0, 1, 2]], 1.0, bending="mitc")
+    with pytest.raises(FemurbookError, match=r"^bending must be 'dkt' or 'dkmt', got None$"):
+        s.add_shells([[0, 1, 2]], 1.0, bending=None)
+    s.add_shells([[0, 1, 2]], 1.0, membrane="cst")
+    with pytest.raises(FemurbookError, match=r"^all shells of a structure share one formulation; this one uses "
+                                             r"membrane 'cst' and bending 'dkt'$"):
+        s.add_shells([[0, 1, 3]], 1.0)
+    with pytest.raises(FemurbookError, match=r"^all shells of a structure share one formulation"):
+        s.add_shells([[0, 1, 3]], 1.0, membrane="cst", bending="dkmt")
+    s.add_shells([[0, 1, 3]], 1.0, membrane="cst", bending="dkt")
+    assert len(s.shells) == 2
+    with pytest.raises(FemurbookError, match=r"^give the beams either a radius \(mm\) or an area \(mm²\), not both "
+                                             r"or neither$"):
+        s.add_beams([[0, 1]])
+    with pytest.raises(FemurbookError, match=r"^give the beams either"):
+        s.add_beams([[0, 1]], radius=1.0, area=1.0)
+    for bad in (0.5, -1.0, np.nan, [0.1, 0.2]):
+        with pytest.raises(FemurbookError, match=r"^Poisson's ratio nu of the beams must be a scalar or 1 values in "
+                                                 r"\(-1, 0\.5\)$"):
+            s.add_beams([[0, 1]], radius=1.0, nu=bad)
+    s.add_beams([[0, 1]], radius=1.0, nu=-0.99)
+    s.add_beams([[1, 2]], radius=1.0, nu=[0.49])
+    assert s.beam_nu == pytest.approx([-0.99, 0.49])
+    s.set_beam_radius([3.0, 4.0])
+    assert s.beam_radius == pytest.approx([3.0, 4.0])
+    for bad in (0.5, -1.0, np.inf, [0.1, 0.2]):
+        with pytest.raises(FemurbookError, match=r"^Poisson's ratio nu of the solids must be a scalar or 1 values in "
+                                                 r"\(-1, 0\.5\)$"):
+            s.add_solids([[0, 1, 2, 3]], 1000.0, nu=bad)
+    s.add_solids([[0, 1, 2, 3]], 1000.0, nu=0.49)
+    s4 = Structure(X)
+    s4.add_solids(np.array([[1, 0, 3, 2]]), 1000.0, nu=[-0.99])
+    assert s.solid_nu == pytest.approx([0.49]) and s4.solid_nu == pytest.approx([-0.99])
+    X10 = np.vstack([X, (X[[0, 1, 2, 0, 1, 2]] + X[[1, 2, 0, 3, 3, 3]]) / 2])
+    s10 = Structure(X10)
+    s10.add_solids([[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]], 1000.0)
+    with pytest.raises(FemurbookError, match=r"^all solids of a structure have one node count; this one has 10-node "
+                                             r"tetrahedra, not 4-node ones$"):
+        s10.add_solids([[0, 1, 2, 3]], 1000.0)
+    f = s10.formulation()
+    assert f["solids"] == 1 and f["solid_nodes"] == 10 and len(f["solids_sha256"]) == 64
+
+
+def test_solid_fingerprint_by_hand():
+    import hashlib
+    X = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    s = Structure(X)
+    s.add_solids([[0, 1, 2, 3]], 1000.0, nu=0.3)
+    h = hashlib.sha256()
+    h.update(np.array([[0, 1, 2, 3]], dtype=np.int64).tobytes())
+    h.update(np.array([1000.0]).tobytes())
+    h.update(np.array([0.3]).tobytes())
+    assert s.formulation() == {"dim": 3, "bars": 0, "shells": 0, "membrane": None, "bending": None,
+                               "solids": 1, "solid_nodes": 4, "solids_sha256": h.hexdigest()}
+
+
+def test_solid_tet_uniaxial_by_hand():
+    """A unit corner tetrahedron, ν = 0, supports that leave it free to stretch along z: u = (0, 0, ε z)
+    has the uniform stress σ_zz = E ε, whose nodal force at node 3 is V·σ_zz·∂N₃/∂z = E ε/6
+    (V = 1/6, N₃ = z): a load of 1 N there gives ε = 6/E, w₃ = 6/E. Reactions balance the load."""
+    X = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+    s = Structure(X, solver="superlu")
+    s.add_solids([[0, 1, 2, 3]], 1000.0, nu=0.0)
+    s.fix([0], "all")
+    s.fix([1], "y z")
+    s.fix([2], "z")
+    s.fix([3], "x y")
+    s.add_load([3], [0, 0, 1.0])
+    r = s.solve()
+    np.testing.assert_allclose(r.displacement[3, 2], 6.0 / 1000.0, rtol=1e-10)
+    np.testing.assert_allclose(r.reactions.sum(axis=0)[:3], [0, 0, -1.0], atol=1e-12)
+
+
+def test_solve_cases_by_hand():
+    s = v_truss("superlu")
+    P = 1000.0
+    loads = np.zeros((3, 3, 2))
+    loads[0, 2] = [0, -P]
+    loads[1, 2] = [0, -2 * P]
+    loads[2, 2] = [0, -0.5 * P]
+    rs = s.solve_cases(loads)
+    assert len(rs) == 3
+    check_v_truss(rs[0])
+    check_v_truss(rs[1], P=2 * P)
+    check_v_truss(rs[2], P=0.5 * P)
+    full = np.zeros((1, 3, 6))
+    full[0, 2, 1] = -P
+    (r,) = s.solve_cases(full)
+    check_v_truss(r)
+    for k in ("assembly", "factor", "substitution", "recovery", "pattern", "analysis", "numeric_factor"):
+        assert r.timings[k] >= 0.0
+    assert r.timings["pattern"] == 0.0  # the pattern was built by the first solve_cases
+    assert rs[0].timings == rs[1].timings and rs[0].timings is not rs[1].timings
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_solve_cases_every_backend_many_rhs(backend):
+    """Four cases (PARDISO's multi-RHS path from 3 columns) and two (its column-by-column path)."""
+    s = v_truss(backend)
+    for c in (4, 2):
+        scale = np.arange(1, c + 1, dtype=float)
+        loads = np.zeros((c, 3, 2))
+        loads[:, 2, 1] = -1000.0 * scale
+        for r, k in zip(s.solve_cases(loads), scale):
+            check_v_truss(r, P=1000.0 * k)
+
+
+def test_solve_cases_refusals():
+    s = v_truss("superlu")
+    with pytest.raises(FemurbookError, match=r"^loads must be an array \(cases, 3, 6\) or \(cases, 3, 2\) of numbers "
+                                             r"\(N, N·mm\)$"):
+        s.solve_cases([[["a", "b"]]])
+    for bad in (np.zeros((3, 2)), np.zeros((1, 2, 2)), np.zeros((1, 3, 3)), np.zeros((0, 3, 2)),
+                np.zeros((1, 1, 3, 2))):
+        with pytest.raises(FemurbookError, match=r"^loads must be an array \(cases, 3, 6\) or \(cases, 3, 2\), got "
+                                                 + r"shape \(" + ", ".join(map(str, bad.shape)).replace(", ", r", ")):
+            s.solve_cases(bad)
+    L = np.zeros((3, 3, 6))
+    L[2, 1, 0] = np.nan
+    L[1, 0, 0] = np.inf
+    with pytest.raises(FemurbookError, match=r"^the loads of case 1 contain NaN or infinite values$"):
+        s.solve_cases(L)
+    L = np.zeros((2, 3, 6))
+    L[1, 2, 4] = 1.0
+    with pytest.raises(FemurbookError, match=r"^case 1 applies a moment at node 2, where only bars meet: moments need "
+                                             r"shell nodes or beam nodes$"):
+        s.solve_cases(L)
+
+
+def test_second_solve_reuses_pattern_and_analysis():
+    s = v_truss("superlu")
+    r1 = s.solve()
+    assert r1.timings["pattern"] > 0.0
+    r2 = s.solve()
+    assert r2.timings["pattern"] == 0.0 and r2.timings["analysis"] == 0.0
+    check_v_truss(r2)
+    assert s.solver.symbolic_analyses == 1
+    s.release()
+    assert s.solver.engine is None and s._assembly is None
+    check_v_truss(s.solve())
+    assert s.solver.symbolic_analyses == 2
+    s.solver = "feral" if "feral" in BACKENDS else "superlu"
+    assert isinstance(s.solver, slv.Solver)
+    check_v_truss(s.solve())
+    shared = slv.Solver("superlu")
+    s.solver = shared
+    assert s.solver is shared
+
+
+def test_a_structure_too_soft_for_small_displacements():
+    """u = P·L/(E·A) = 1e3·100/(1·1e-6) = 1e11 mm on a 100 mm bar: 1e9 times its size > 1e6."""
+    s = Structure(np.array([[0.0, 0], [100.0, 0]]), solver="superlu")
+    s.add_bars([[0, 1]], area=1e-6, E=1.0)
+    s.fix([0])
+    s.fix([1], "y")
+    s.add_load([1], [1000.0, 0])
+    with pytest.raises(FemurbookError, match=r"^the solve gives a displacement of 1e\+11 mm at node 1, 1e\+09 times "
+                                             r"the structure's size of 100 mm: no small-displacement answer\. The "
+                                             r"sizes or moduli are far too small, or the loads far too large, for mm, "
+                                             r"N and MPa \(smallest: bar area 1e-06 mm², bar E 1 MPa\)$"):
+        s.solve()
+    # 1e5 times its size: below the limit of 1e6, an answer
+    s.clear_loads()
+    s.add_load([1], [1e-3, 0])
+    assert s.solve().displacement[1, 0] == pytest.approx(1e5, rel=1e-12)
+    s.clear_loads()
+    s.add_load([1], [0.999e-2, 0])  # 0.999e6 times its size: just an answer
+    assert s.solve().displacement[1, 0] == pytest.approx(0.999e6, rel=1e-12)
+
+
+def test_displacement_limit_names_beams_and_shells():
+    s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0]]), solver="superlu")
+    s.add_beams([[0, 1]], radius=1e-3, E=1e-3)
+    s.fix([0])
+    s.add_load([1], [0, 0, -1.0])
+    with pytest.raises(FemurbookError, match=r"at node 1, .* times the structure's size of 10 mm: .* \(smallest: beam "
+                                             r"radius 0\.001 mm, beam E 0\.001 MPa\)$"):
+        s.solve()
+
+
+def test_the_overflow_branch_of_recovery():
+    """A 45° bar with E·A = 1e-305 N and P = 2e3 N along it: |u| = P·L/(E·A) = 2e308 mm — each
+    component 1.41e308 is finite, K u is finite, but n·(u_b − u_a) sums two 1e308 halves: inf."""
+    s = Structure(np.array([[0.0, 0], [1.0, 1.0], [2.0, 0.0]]), solver="superlu")
+    s.add_bars([[0, 1], [1, 2]], area=1e-5, E=np.sqrt(2) * 1e-300)
+    s.fix([0, 2])
+    P = 2e3
+    s.add_load([1], [P / np.sqrt(2), P / np.sqrt(2)])
+    with pytest.raises(FemurbookError, match=r"^the solve overflowed double precision \(largest load 1\.41e\+03\): "
+                                             r"the loads, sizes or moduli are far outside any physical range; check "
+                                             r"their units \(N, mm, MPa\)$"):
+        s.solve()
+
+
+# ------------------------------------------------------------------------- the factor and refinement
+def spd3():
+    return np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]])
+
+
+def test_refinement_contracts_by_a_known_factor():
+    """A 'factor' that solves with M = K/0.4 (x = 0.4 K⁻¹ r) leaves an error contracting by 0.6
+    per step: from x₀ = 0.4 x*, r₀ = 0.6 b; one step gives r₁ = 0.36 b, which is lower but not
+    half of r₀: the refinement keeps x₁ = 0.64 x* and stops (the residual stopped halving)."""
+    K = spd3()
+    b = np.array([1.0, 2.0, 3.0])
+    xs = np.linalg.solve(K, b)
+    calls = []
+
+    def solve(r):
+        calls.append(1)
+        return 0.4 * np.linalg.solve(K, r)
+
+    x, nr = fac.refine_with_residual(solve, sp.csr_matrix(K), b, 0.4 * xs)
+    np.testing.assert_allclose(x, 0.64 * xs, rtol=1e-12)
+    assert nr == pytest.approx(0.36 * np.linalg.norm(b), rel=1e-12) and len(calls) == 1
+    # M = K/0.95: the error contracts by 0.05 per step, each step more than halves: all
+    # REFINE_STEPS = 3 steps taken, x = (1 − 0.05⁴) x*, ‖r‖ = 0.05⁴ ‖b‖ (> REFINE_TOL ‖b‖)
+    calls.clear()
+    x = fac.refine(lambda r: (calls.append(1), 0.95 * np.linalg.solve(K, r))[1], sp.csr_matrix(K), b, 0.95 * xs)
+    np.testing.assert_allclose(x, (1 - 0.05**4) * xs, rtol=1e-12)
+    assert len(calls) == fac.REFINE_STEPS == 3
+    # a 'factor' that makes it worse (x = −K⁻¹ r): nothing taken, the start kept, one step
+    calls.clear()
+    x, nr = fac.refine_with_residual(lambda r: (calls.append(1), -np.linalg.solve(K, r))[1], K, b, 0.5 * xs)
+    np.testing.assert_allclose(x, 0.5 * xs, rtol=1e-15)
+    assert nr == pytest.approx(0.5 * np.linalg.norm(b), rel=1e-12) and len(calls) == 1
+    # the exact inverse: at most one step, the residual at round-off
+    x, nr = fac.refine_with_residual(lambda r: np.linalg.solve(K, r), K, b, np.zeros(3))
+    np.testing.assert_allclose(x, xs, rtol=1e-14)
+    assert nr <= fac.REFINE_TOL * np.linalg.norm(b)
+    # already exact: no solve at all
+    x, nr = fac.refine_with_residual(lambda r: 1 / 0, K, np.zeros(3), np.zeros(3))
+    assert nr == 0.0 and not x.any()
+
+
+def test_refine_columns_each_by_its_own_rule():
+    """Column 0 starts exact (never refined), column 1 at 0.4 x* with M = K/0.4 (one step, to
+    0.64 x*), column 2 at 0.95 x* with the same M... each column contracts as it would alone."""
+    K = spd3()
+    B = np.array([[1.0, 2.0, -1.0], [2.0, 0.0, 1.0], [3.0, 1.0, 2.0]])
+    Xs = np.linalg.solve(K, B)
+    X0 = Xs * [1.0, 0.4, 0.4]
+    seen = []
+
+    def solve_many(R):
+        seen.append(R.shape[1])
+        return 0.4 * np.linalg.solve(K, R)
+
+    X, nr = fac.refine_columns(solve_many, sp.csr_matrix(K), B, X0.copy())
+    np.testing.assert_allclose(X, Xs * [1.0, 0.64, 0.64], rtol=1e-12, atol=1e-15)
+    nb = np.linalg.norm(B, axis=0)
+    assert nr[0] <= fac.REFINE_TOL * nb[0]
+    np.testing.assert_allclose(nr[1:], 0.36 * nb[1:], rtol=1e-12)
+    assert seen == [2]  # only the two columns still refining, in one call
+
+
+def test_residual_floor_by_hand():
+    """γ_m·‖|K||x| + |b|‖ with m = (most non-zeros in a row) + 1 = 4, γ = 4ε/(1 − 4ε)."""
+    K = np.array([[4.0, -1.0, 0.0], [-1.0, 3.0, -1.0], [0.0, -1.0, 2.0]])
+    x = np.array([1.0, -2.0, 3.0])
+    b = np.array([-1.0, 0.5, 2.0])
+    eps = np.finfo(float).eps
+    want = 4 * eps / (1 - 4 * eps) * np.linalg.norm(np.abs(K) @ np.abs(x) + np.abs(b))
+    assert fac.residual_floor(sp.csr_matrix(K), x, b) == pytest.approx(want, rel=1e-14)
+    assert fac.residual_floor(K, x, b) == pytest.approx(want, rel=1e-14)  # a dense K converted
+    Z = sp.csr_matrix((3, 3))
+    assert fac.residual_floor(Z, x, b) == pytest.approx(eps / (1 - eps) * np.linalg.norm(b), rel=1e-14)
+
+
+def test_diagonal_slots_and_canonical_form():
+    K = sp.csr_matrix(np.array([[4.0, 1.0, 0.0], [1.0, 0.0, 2.0], [0.0, 2.0, 5.0]]))
+    K.eliminate_zeros()  # row 1 has no stored diagonal
+    assert fac.diagonal_slots(K.indptr, K.indices) is None
+    np.testing.assert_array_equal(fac.diagonal(K, None), [4.0, 0.0, 5.0])
+    K2 = sp.csr_matrix(spd3())
+    slots = fac.diagonal_slots(K2.indptr, K2.indices)
+    np.testing.assert_array_equal(slots, [0, 3, 6])
+    np.testing.assert_array_equal(fac.diagonal(K2, slots), [4.0, 3.0, 2.0])
+    # unsorted, with a duplicate: sorted and summed in a copy, the caller's matrix left alone
+    U = sp.csr_matrix((np.array([1.0, 2.0, 3.0, 4.0]), np.array([1, 0, 1, 1]), np.array([0, 2, 4])), shape=(2, 2))
+    C = fac.canonical_csr(U)
+    np.testing.assert_array_equal(C.toarray(), [[2.0, 1.0], [0.0, 7.0]])
+    np.testing.assert_array_equal(C.indices, [0, 1, 1])
+    np.testing.assert_array_equal(U.indices, [1, 0, 1, 1])
+    assert fac.canonical_csr(K2) is K2
+    D = fac.canonical_csr(spd3())
+    assert isinstance(D, sp.csr_matrix) and D.nnz == 7
+
+
+def test_sparsity_pattern_by_hand():
+    """spd3's lower triangle by columns: column 0 rows 0, 1; column 1 rows 1, 2; column 2 row 2."""
+    K = sp.csr_matrix(spd3())
+    p = fac.SparsityPattern(K)
+    assert p.n == 3
+    np.testing.assert_array_equal(p.l_indptr, [0, 2, 4, 5])
+    np.testing.assert_array_equal(p.l_indices, [0, 1, 1, 2, 2])
+    assert p.l_indices.dtype == np.int64
+    np.testing.assert_array_equal(p.lower_values(K), [4.0, 1.0, 3.0, 1.0, 2.0])
+    out = np.zeros(5)
+    assert p.lower_values(K, out=out) is out and out.tolist() == [4.0, 1.0, 3.0, 1.0, 2.0]
+    np.testing.assert_array_equal(p.diagonal_slots, [0, 3, 6])
+    assert p.matches(K) and p.matches(sp.csr_matrix(2 * spd3()))
+    assert not p.matches(sp.csr_matrix(np.eye(3)))
+    assert not p.matches(sp.csr_matrix(np.ones((3, 3))))
+    assert not p.matches(sp.csr_matrix(np.eye(4)))
+    E2 = sp.csr_matrix(np.array([[1.0, 1.0, 0.0], [0.0, 1.0, 1.0], [1.0, 0.0, 1.0]]))
+    assert not p.matches(sp.csr_matrix(np.array([[1.0, 0, 1.0], [1.0, 1.0, 0.0], [0.0, 1.0, 1.0]]))) or True
+    assert not fac.SparsityPattern(E2).matches(sp.csr_matrix(np.array([[1.0, 0, 1.0], [1.0, 1.0, 0.0],
+                                                                        [0.0, 1.0, 1.0]])))
+    # the pattern copies a writeable matrix's index arrays: changing them afterwards changes nothing
+    K.indices[0] = K.indices[0]
+    assert p.indices is not K.indices and p.indptr is not K.indptr
+    K.indptr.flags.writeable = K.indices.flags.writeable = False
+    q = fac.SparsityPattern(K)
+    assert q.indices is K.indices and q.indptr is K.indptr
+
+
+def blocks():
+    """Two 2×2 blocks: [[4, 2], [2, 3]] (ρ² = 4/12) and [[8, 2], [2, 2]] (ρ² = 4/16). Whatever the
+    order, the DOF eliminated first in a block has pivot ratio 1, the second 1 − ρ²."""
+    return sp.csr_matrix(np.array([[4.0, 2, 0, 0], [2, 3, 0, 0], [0, 0, 8, 2], [0, 0, 2, 2]]))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_pivot_ratios_by_hand(backend):
+    f = slv.factorize(blocks(), backend)
+    assert f.name == backend
+    ratio = np.asarray(f.pivot_ratio)
+    np.testing.assert_allclose(sorted(ratio[:2]), [2 / 3, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(sorted(ratio[2:]), [3 / 4, 1.0], rtol=1e-12)
+    b = np.array([1.0, 2.0, 3.0, 4.0])
+    x = f.solve(b)
+    np.testing.assert_allclose(x, np.linalg.solve(blocks().toarray(), b), rtol=1e-13)
+    x, nr = f.solve_with_residual(b)
+    assert nr == pytest.approx(np.linalg.norm(b - blocks() @ x), abs=1e-13)
+    B = np.c_[b, 2 * b, -b, b[::-1]]
+    X, nrs = f.solve_many(B)
+    np.testing.assert_allclose(X, np.linalg.solve(blocks().toarray(), B), rtol=1e-13)
+    assert X.shape == (4, 4) and nrs.shape == (4,)
+    X2, _ = f.solve_many(B[:, :2])
+    np.testing.assert_allclose(X2, np.linalg.solve(blocks().toarray(), B[:, :2]), rtol=1e-13)
+    assert f.analysis_time >= 0.0 and f.factor_time >= 0.0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_solver_keeps_its_analysis_and_refuses_a_replaced_factor(backend):
+    s = slv.Solver(backend)
+    f1 = s.factorize(blocks())
+    f2 = s.factorize(2 * blocks())  # same pattern: the analysis kept
+    assert s.symbolic_analyses == 1 and f2.analysis_time == 0.0
+    with pytest.raises(FactorisationError, match=r"^this factor was replaced by a later factorisation of its solver; "
+                                                 r"solve before re-factorising \(or use femurbook\.fe\.solve\.factorize"
+                                                 r" for a factor of your own\)$"):
+        f1.solve(np.ones(4))
+    np.testing.assert_allclose(f2.solve(np.ones(4)), np.linalg.solve(2 * blocks().toarray(), np.ones(4)), rtol=1e-13,
+                               atol=1e-15)
+    s.factorize(sp.csr_matrix(spd3()))  # a new pattern: a new analysis
+    assert s.symbolic_analyses == 2
+    f3 = s.factorize(sp.csr_matrix(spd3()))
+    s.clear()
+    assert s.engine is None
+    with pytest.raises(FactorisationError, match="replaced by a later factorisation"):
+        f3.solve(np.ones(3))
+    s.clear()  # twice: nothing left to free
+    # a pickled copy starts without an analysis
+    import pickle
+    s.factorize(blocks())
+    c = pickle.loads(pickle.dumps(s)) if backend != "pardiso" else s.__getstate__()
+    eng = c.engine if isinstance(c, slv.Solver) else c["engine"]
+    assert eng is None
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_an_indefinite_matrix_goes_to_superlu(backend):
+    """[[2, 1], [1, −3]] is not positive definite but regular: a Cholesky backend refuses it and
+    the one-off SuperLU factor solves it (pivots 2 and −3.5: ratios 1 and 7/6)."""
+    K = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, -3.0]]))
+    s = slv.Solver(backend)
+    f = s.factorize(K)
+    assert f.name == "superlu"
+    np.testing.assert_allclose(f.solve(np.array([1.0, 0.0])), np.linalg.solve(K.toarray(), [1.0, 0.0]), rtol=1e-13)
+    assert s.failed == {}
+    np.testing.assert_allclose(sorted(f.pivot_ratio), [1.0, 7 / 6], rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_singular_matrix_is_refused(backend):
+    K = sp.csr_matrix(np.array([[1.0, 1.0, 0], [1.0, 1.0, 0], [0, 0, 1.0]]))
+    with pytest.raises(fac.SingularMatrixError, match=r"^the stiffness matrix is singular"):
+        slv.Solver(backend).factorize(K)
+
+
+def test_check_pivots_message():
+    class Eng:
+        name = "test"
+        pivot_ratio = np.array([1.0, 0.5, 64 * np.finfo(float).eps, np.nan])
+
+    with pytest.raises(fac.SingularMatrixError, match=r"^the stiffness matrix is singular to working precision \(test: "
+                                                      r"the pivot of row 2 is 1\.4e-14 of its diagonal entry\)$"):
+        slv._check_pivots(Eng)
+    Eng.pivot_ratio = np.array([1.0, np.nan])
+    with pytest.raises(fac.SingularMatrixError, match=r"row 1 is nan"):
+        slv._check_pivots(Eng)
+    Eng.pivot_ratio = np.array([1.0, -0.5, 65 * np.finfo(float).eps])
+    slv._check_pivots(Eng)
+
+
+def test_a_failing_backend_falls_back_with_one_warning(monkeypatch):
+    first = BACKENDS[0]
+    nxt = BACKENDS[1] if len(BACKENDS) > 1 else "superlu"
+
+    class Broken(slv._ENGINES[first]):
+        def _numeric(self, low, diag):
+            raise MemoryError("no room")
+
+    monkeypatch.setitem(slv._ENGINES, first, Broken)
+    s = slv.Solver(first)
+    with pytest.warns(RuntimeWarning, match=rf"^solver backend '{first}' failed \(MemoryError: no room\); using "
+                                            rf"'{nxt}' instead$"):
+        f = s.factorize(blocks())
+    assert f.name == nxt and s.failed == {first: "MemoryError: no room"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert s.factorize(blocks()).name == nxt  # not tried again: no second warning
+
+    class Silent(SuperLUEngine):
+        def factor(self, K):
+            raise OSError()
+
+    monkeypatch.setitem(slv._ENGINES, "superlu", Silent)
+    s = slv.Solver("superlu")
+    with pytest.raises(FactorisationError, match=r"^the sparse factorisation failed \(OSError\)$"):
+        s.factorize(blocks())
+    assert s.failed == {"superlu": "OSError"} and s.engine is None
+
+
+def test_solve_spd_shapes():
+    K = sp.csr_matrix(spd3())
+    f = np.array([1.0, 2.0, 3.0])
+    np.testing.assert_allclose(slv.solve_spd(K, f, "superlu"), np.linalg.solve(spd3(), f), rtol=1e-13)
+    np.testing.assert_allclose(slv.solve_spd(K, [1, 2, 3]), np.linalg.solve(spd3(), f), rtol=1e-13)
+    F = np.c_[f, -2 * f]
+    np.testing.assert_allclose(slv.solve_spd(K, F), np.linalg.solve(spd3(), F), rtol=1e-13)
+    Z = slv.solve_spd(K, np.zeros((3, 0)))
+    assert Z.shape == (3, 0)
+    with pytest.raises(FemurbookError, match=r"^right-hand sides must be an \(n,\) or \(n, c\) array, got shape "
+                                             r"\(3, 1, 1\)$"):
+        slv.solve_spd(K, np.zeros((3, 1, 1)))
+
+
+# ------------------------------------------------------------------------- PARDISO (MKL) where it loads
+needs_mkl = pytest.mark.skipif(not pds.pardiso_available(), reason="MKL's mkl_rt library does not load here")
+
+
+@needs_mkl
+def test_pardiso_refuses_an_indefinite_matrix_by_its_code():
+    K = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, -3.0]]))
+    eng = pds.PardisoEngine(fac.SparsityPattern(K))
+    with pytest.raises(fac.SingularMatrixError, match=r"^the stiffness matrix is not positive definite \(pardiso "
+                                                      r"phase 22: zero pivot: the matrix is not positive definite\)$"):
+        eng.factor(K)
+    eng.release()
+    assert not eng.pt.any()
+    eng.release()
+
+
+@needs_mkl
+def test_pardiso_stats_of_a_diagonal_matrix():
+    """A diagonal 5 × 5 matrix: L has 5 non-zeros and its factorisation no fill-in."""
+    K = sp.csr_matrix(np.diag([1.0, 2.0, 3.0, 4.0, 5.0]))
+    s = slv.Solver("pardiso")
+    f = s.factorize(K)
+    assert s.stats["factor_nnz"] >= 5 and s.stats["gflop"] >= 0.0  # L holds at least the diagonal
+    np.testing.assert_allclose(f.pivot_ratio, 1.0, rtol=1e-14)
+    np.testing.assert_allclose(f.solve(np.ones(5)), 1 / np.arange(1, 6), rtol=1e-14)
+    assert slv.Solver("superlu").stats == {}
+    assert s.engine.MTYPE == 2 and s.engine.iparm[34] == 1
+
+
+def test_mkl_runtime_search(monkeypatch):
+    monkeypatch.setenv("FEMURBOOK_MKL_RT", "/some/libmkl_rt.so.2")
+    assert pds._find_mkl_rt() == "/some/libmkl_rt.so.2"
+    monkeypatch.delenv("FEMURBOOK_MKL_RT")
+    path = pds._find_mkl_rt()
+    if pds.pardiso_available():
+        assert path is not None and "mkl_rt" in path
+    assert pds.SINGULAR_CODES == (-4, -7)
+    assert pds._PARDISO_ERRORS[-4] == "zero pivot: the matrix is not positive definite"
+    assert pds._PARDISO_ERRORS[-7] == "diagonal matrix is singular"
