@@ -849,3 +849,77 @@ def test_mkl_runtime_search(monkeypatch):
     assert pds.SINGULAR_CODES == (-4, -7)
     assert pds._PARDISO_ERRORS[-4] == "zero pivot: the matrix is not positive definite"
     assert pds._PARDISO_ERRORS[-7] == "diagonal matrix is singular"
+
+
+# ------------------------------------------------------------------------- beams meeting bars
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_cantilever_on_a_bar_spring_by_hand(backend):
+    """A beam 0-1 along x (wall at 0) whose tip hangs on a bar 1-2 down to a fixed node: in z the
+    beam (3EI/L³) and the bar (E·A/L_b) act in parallel, w = P/(3EI/L³ + EA/L_b); in y only the beam,
+    v = Q·L³/(3EI); along x only the beam, u = H·L/(E·πr²). Nodes 0, 1 carry six DOFs, node 2 three."""
+    L, Lb, r, Eb, Ab = 100.0, 50.0, 2.0, 10000.0, 0.01
+    s = Structure(np.array([[0.0, 0, 0], [L, 0, 0], [L, 0, -Lb]]), solver=backend)
+    s.add_beams([[0, 1]], radius=r, E=Eb)
+    s.add_bars([[1, 2]], area=Ab, E=Eb)
+    s.fix([0, 2])
+    P, Q, H = 3.0, 0.5, 7.0
+    s.add_load([1], [H, Q, -P])
+    res = s.solve()
+    EI = Eb * np.pi * r**4 / 4
+    kz = 3 * EI / L**3 + Eb * Ab / Lb
+    np.testing.assert_allclose(res.displacement[1], [H * L / (Eb * np.pi * r**2), Q * L**3 / (3 * EI), -P / kz],
+                               rtol=1e-10)
+    np.testing.assert_allclose(res.bar_force, [-P * (Eb * Ab / Lb) / kz], rtol=1e-10)  # the tip presses on it
+    np.testing.assert_allclose(res.reactions[2, :3], [0, 0, P * (Eb * Ab / Lb) / kz], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(res.reactions[:, :3].sum(axis=0), [-H, -Q, P], rtol=1e-10)
+    np.testing.assert_array_equal(res.rotation[2], 0.0)
+    assert s.n_dof == 15 and s.stiffness().shape == (6, 6)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_hair_thin_beam_still_stiffens_its_rotations(backend):
+    """A beam of r = 1e-4 mm (E·I ~ 1e-12 N·mm²) beside bars of E·A = 1e8 N: its rotations' diagonal
+    is ~1e-20 of the largest, below the zero test, but a beam always stiffens them: no mechanism.
+    The thick bar along x carries H: u = H/(E·A/L + E·πr²/L); bars along y and z hold the node."""
+    L, Eb, A0, r = 100.0, 10000.0, 1e4, 1e-4
+    X = np.array([[0.0, 0, 0], [L, 0, 0], [2 * L, 0, 0], [L, L, 0], [L, 0, L]])
+    s = Structure(X, solver=backend)
+    s.add_beams([[0, 1]], radius=r, E=Eb)
+    s.add_bars([[1, 2], [1, 3], [1, 4]], area=A0, E=Eb)
+    s.fix([0, 2, 3, 4])
+    s.add_load([1], [5.0, 0, 0])
+    res = s.solve()
+    np.testing.assert_allclose(res.displacement[1, 0], 5.0 / (Eb * A0 / L + Eb * np.pi * r**2 / L), rtol=1e-10)
+    np.testing.assert_allclose(res.displacement[1, 1:], 0.0, atol=1e-15)
+    # the same node held by bars only, with a shell-less, beam-less 'rotation': nothing to filter
+    t = Structure(X, solver=backend)
+    t.add_bars([[0, 1], [1, 2], [1, 3], [1, 4]], area=[1e-14, A0, A0, A0], E=Eb)
+    t.fix([0, 2, 3, 4])
+    t.add_load([1], [5.0, 0, 0])
+    np.testing.assert_allclose(t.solve().displacement[1, 0], 5.0 / (Eb * A0 / L), rtol=1e-10)
+
+
+def test_plane_cases_given_six_columns():
+    s = v_truss("superlu")
+    L = np.zeros((1, 3, 6))
+    L[0, 2, 1] = -1000.0
+    (r,) = s.solve_cases(L)
+    check_v_truss(r)
+    np.testing.assert_array_equal(s.loads[2], [0, -1000.0, 0, 0, 0, 0])  # add_load's own load untouched
+
+
+@pytest.mark.skipif("cholmod" not in BACKENDS, reason="cvxopt's CHOLMOD is not installed")
+def test_cholmod_restores_the_callers_options():
+    import cvxopt.cholmod as cholmod
+    saved = dict(cholmod.options)
+    try:
+        cholmod.options.clear()
+        cholmod.options["supernodal"] = 0
+        f = slv.factorize(blocks(), "cholmod")
+        assert cholmod.options == {"supernodal": 0}  # restored; 'postorder', absent before, absent again
+        np.testing.assert_allclose(f.solve(np.ones(4)), np.linalg.solve(blocks().toarray(), np.ones(4)), rtol=1e-13,
+                                   atol=1e-15)
+        assert f.engine.OPTIONS == (("supernodal", 2), ("postorder", True))
+    finally:
+        cholmod.options.clear()
+        cholmod.options.update(saved)
