@@ -923,3 +923,84 @@ def test_cholmod_restores_the_callers_options():
     finally:
         cholmod.options.clear()
         cholmod.options.update(saved)
+
+
+# ------------------------------------------------------------------------- input refusals, each by its message
+TET = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+REFUSALS = [
+    (lambda s: s.add_bars([[0, 1]], area=0), r"^bar area must be positive and finite; entry 0 is np\.float64\(0\.0\)$"),
+    (lambda s: s.add_bars([[0, 1]], area=1, E=-1), r"^Young's modulus E of the bars must be positive and finite"),
+    (lambda s: s.add_bars([[0, 7]], area=1), r"^unknown node id 7 in bar connectivity: the structure has nodes 0 to 3$"),
+    (lambda s: s.add_bars([[0, 1], [1, 0]], area=1), r"^duplicate bar: bars 0 and 1 both join nodes 0 and 1 \(merge "
+                                                     r"duplicates, e\.g\. with femurbook\.method\.network\.unique_bars\)$"),
+    (lambda s: s.add_bars([[0, 0]], area=1), r"^bar 0 joins nodes 0 and 0, which coincide: a zero-length bar$"),
+    (lambda s: s.add_shells([[0, 1, 2], [2, 1, 0]], 1.0), r"^duplicate shell: shells 0 and 1 both join nodes 0, 1 and 2"
+                                                          r" \(a triangle given twice would count its cortex twice\)$"),
+    (lambda s: s.add_shells([[0, 1, 2]], 0.0), r"^shell thickness must be positive and finite"),
+    (lambda s: s.add_shells([[0, 1, 2]], 1.0, E=0), r"^Young's modulus E of the shells must be positive and finite"),
+    (lambda s: s.add_shells([[0, 1, 2]], 1.0, nu=0.6), r"^Poisson's ratio nu must lie in \(-1, 0\.5\); shell 0 has nu"),
+    (lambda s: s.add_shells([[0, 1, 9]], 1.0), r"^unknown node id 9 in shell connectivity"),
+    (lambda s: s.add_beams([[0, 1], [1, 0]], radius=1.0), r"^duplicate beam: beams 0 and 1 both join nodes 0 and 1$"),
+    (lambda s: s.add_beams([[0, 1]], radius=-1.0), r"^beam radius must be positive and finite"),
+    (lambda s: s.add_beams([[0, 1]], area=-1.0), r"^beam area must be positive and finite"),
+    (lambda s: s.add_beams([[0, 1]], radius=1.0, E=0), r"^Young's modulus E of the beams must be positive and finite"),
+    (lambda s: s.add_beams([[0, 9]], radius=1.0), r"^unknown node id 9 in beam connectivity"),
+    (lambda s: s.add_beams([[0, 0]], radius=1.0), r"^beam 0 joins nodes 0 and 0, which coincide: a zero-length beam$"),
+    (lambda s: s.add_solids([[0, 1, 2, 3], [3, 2, 1, 0]], 1.0), r"^duplicate solid: solids 0 and 1 both join nodes 0, "
+                                                                r"1, 2 and 3$"),
+    (lambda s: s.add_solids([[0, 1, 2, 3]], 0.0), r"^Young's modulus E of the solids must be positive and finite"),
+    (lambda s: s.add_solids([[0, 1, 2, 9]], 1.0), r"^unknown node id 9 in solid connectivity"),
+    (lambda s: s.add_solids([[0, 1, 2]], 1.0), r"^solid connectivity must be an \(m, 4\) array of node ids, got shape "
+                                               r"\(1, 3\)$"),
+    (lambda s: s.fix([9]), r"^unknown node id 9 in fix\(\): the structure has nodes 0 to 3$"),
+    (lambda s: s.fix([0], "q"), r"^unknown DOF 'q': use 'all' or names from x y z rx ry rz$"),
+    (lambda s: s.add_load([9], [1, 0, 0]), r"^unknown node id 9 in force\(\)"),
+    (lambda s: s.add_load([0], [1, 0]), r"^force must have shape \(3,\) or \(1, 3\), got \(2,\)$"),
+    (lambda s: s.add_moment([0], [1, 0]), r"^moment must have shape \(3,\) or \(1, 3\), got \(2,\)$"),
+    (lambda s: s.add_moment([0], [1e16, 0, 0]), r"^a moment of 1e\+16 is beyond any physical load \(at most 1e\+15 in N"),
+    (lambda s: s.add_load([0], [1e16, 0, 0]), r"^a force of 1e\+16 is beyond any physical load \(at most 1e\+15 in N"),
+]
+
+
+@pytest.mark.parametrize("call, message", REFUSALS)
+def test_input_refusals_by_message(call, message):
+    s = Structure(TET)
+    with pytest.raises(FemurbookError, match=message):
+        call(s)
+    # nothing was half-added
+    assert len(s.bars) == len(s.shells) == len(s.beams) == len(s.solids) == 0
+    assert len(s.bar_area) == len(s.shell_thickness) == len(s.beam_radius) == len(s.solid_E) == 0
+    assert not s.supports.any() and not s.loads.any()
+
+
+def test_resizing_refusals_by_message():
+    s = Structure(TET)
+    s.add_bars([[0, 1]], 1.0)
+    s.add_shells([[0, 1, 2]], 1.0)
+    s.add_beams([[0, 3]], radius=1.0)
+    with pytest.raises(FemurbookError, match=r"^bar area must be positive and finite"):
+        s.set_bar_area(0)
+    with pytest.raises(FemurbookError, match=r"^shell thickness must be a scalar or an array of 1 values, got shape "
+                                             r"\(2,\)$"):
+        s.set_shell_thickness([1, 2])
+    with pytest.raises(FemurbookError, match=r"^beam radius must be positive and finite"):
+        s.set_beam_radius(-1)
+    assert s.bar_area.tolist() == [1.0] and s.shell_thickness.tolist() == [1.0] and s.beam_radius.tolist() == [1.0]
+
+
+def test_loads_add_up_and_rows_per_node():
+    s = Structure(TET)
+    s.add_load([0, 1], [1.0, 2.0, 3.0])
+    s.add_load([1], [10.0, 0, 0])
+    s.add_load([2, 2], [[1.0, 0, 0], [2.0, 0, 0]])  # the same node twice: both count
+    s.add_moment([3], [0, 0, 5.0])
+    want = np.zeros((4, 6))
+    want[0, :3] = [1, 2, 3]
+    want[1, :3] = [11, 2, 3]
+    want[2, 0] = 3.0
+    want[3, 5] = 5.0
+    np.testing.assert_array_equal(s.loads, want)
+    s.loads[0, 0] = 99.0  # a copy
+    np.testing.assert_array_equal(s.loads, want)
+    s.supports[0, 0] = True
+    assert not s.supports.any()
