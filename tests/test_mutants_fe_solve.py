@@ -1004,3 +1004,31 @@ def test_loads_add_up_and_rows_per_node():
     np.testing.assert_array_equal(s.loads, want)
     s.supports[0, 0] = True
     assert not s.supports.any()
+
+
+@pytest.mark.parametrize("bending", ["dkmt", "dkt"])
+def test_cst_patch_with_an_edge_bar_by_hand(bending):
+    """The CST square of the patch test with a bar along its bottom edge 0-1: the field u = ε x,
+    v = −ν ε y stays exact when node 1 also carries the bar's force E_b·A_b·ε (σ = E ε in the
+    shells, nodal share σ·t·L/2 at nodes 1 and 2). Two element sets, both assembly paths."""
+    Lq, t, Es, nu, Eb, Ab, eps = 10.0, 0.5, 1000.0, 0.25, 2000.0, 3.0, 1e-3
+    s = Structure(np.array([[0.0, 0, 0], [Lq, 0, 0], [Lq, Lq, 0], [0, Lq, 0]]), solver="superlu")
+    s.add_bars([[0, 1]], area=Ab, E=Eb)
+    s.add_shells([[0, 1, 2], [0, 2, 3]], thickness=t, E=Es, nu=nu, membrane="cst", bending=bending)
+    s.fix([0, 1, 2, 3], "z rx ry rz")
+    s.fix([0], "x y")
+    s.fix([3], "x")
+    share = Es * eps * t * Lq / 2
+    s.add_load([1], [share + Eb * Ab * eps, 0, 0])
+    s.add_load([2], [share, 0, 0])
+    r = s.solve()
+    np.testing.assert_allclose(r.displacement, [[0, 0, 0], [eps * Lq, 0, 0], [eps * Lq, -nu * eps * Lq, 0],
+                                                [0, -nu * eps * Lq, 0]], atol=1e-13)
+    np.testing.assert_allclose(r.bar_strain, [eps], rtol=1e-10)
+    np.testing.assert_allclose(r.bar_force, [Eb * Ab * eps], rtol=1e-10)
+    np.testing.assert_allclose(r.shell_strain, [eps, eps], rtol=1e-10)
+    np.testing.assert_allclose(r.reactions[[0, 3], 0], [-share - Eb * Ab * eps, -share], rtol=1e-10)
+    s.set_bar_area(2 * Ab)  # a stiffer bar under the same loads: the field is no longer uniform, but
+    r2 = s.solve()          # the loads still balance
+    np.testing.assert_allclose(r2.reactions[:, :3].sum(axis=0), [-2 * share - Eb * Ab * eps, 0, 0], rtol=1e-10,
+                               atol=1e-12)
