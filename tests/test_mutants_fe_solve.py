@@ -1032,3 +1032,31 @@ def test_cst_patch_with_an_edge_bar_by_hand(bending):
     r2 = s.solve()          # the loads still balance
     np.testing.assert_allclose(r2.reactions[:, :3].sum(axis=0), [-2 * share - Eb * Ab * eps, 0, 0], rtol=1e-10,
                                atol=1e-12)
+
+
+def test_timings_are_parts_of_the_call():
+    """Each step's time lies inside the call's own duration, and the parts nest: the pattern
+    inside the assembly, the analysis and the numeric factorisation inside the factor step."""
+    import time
+    s = v_truss("superlu")
+    for first in (True, False):
+        t0 = time.perf_counter()
+        r = s.solve()
+        whole = time.perf_counter() - t0
+        T = r.timings
+        assert set(T) == {"assembly", "factor", "substitution", "recovery", "pattern", "analysis", "numeric_factor"}
+        for k, v in T.items():
+            assert 0.0 <= v <= whole, k
+        assert T["assembly"] + T["factor"] + T["substitution"] + T["recovery"] <= whole
+        assert T["pattern"] <= T["assembly"] and T["analysis"] + T["numeric_factor"] <= T["factor"]
+        assert (T["pattern"] > 0.0) == first and (T["analysis"] > 0.0) == first
+        assert T["numeric_factor"] > 0.0 and T["substitution"] > 0.0 and T["recovery"] > 0.0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_factor_reports_its_own_analysis_once(backend):
+    s = slv.Solver(backend)
+    f1 = s.factorize(blocks())
+    assert f1.analysis_time == s.engine.analysis_time > 0.0 and f1.factor_time == s.engine.factor_time > 0.0
+    f2 = s.factorize(blocks())
+    assert f2.analysis_time == 0.0 and f2.name == backend and f2.engine is s.engine
