@@ -1060,3 +1060,49 @@ def test_a_factor_reports_its_own_analysis_once(backend):
     assert f1.analysis_time == s.engine.analysis_time > 0.0 and f1.factor_time == s.engine.factor_time > 0.0
     f2 = s.factorize(blocks())
     assert f2.analysis_time == 0.0 and f2.name == backend and f2.engine is s.engine
+
+
+def test_solve_spd_keeps_its_backend_and_gives_floats():
+    K = sp.csr_matrix(spd3())
+    with pytest.raises(FemurbookError, match=r"^unknown solver backend 'mumps'"):
+        slv.solve_spd(K, np.ones(3), "mumps")
+    Z = slv.solve_spd(K, np.zeros((3, 0), dtype=int))
+    assert Z.shape == (3, 0) and Z.dtype == np.float64
+    X = slv.solve_spd(K, np.array([[1, 2], [0, 1], [3, 0]]))
+    assert X.dtype == np.float64
+    np.testing.assert_allclose(X, np.linalg.solve(spd3(), [[1, 2], [0, 1], [3, 0]]), rtol=1e-13)
+
+
+def test_fallback_warning_names_the_next_backend_and_the_caller(monkeypatch):
+    """With SuperLU marked failed the chain ends on another backend: the warning names the one after
+    the failing one, or 'superlu' (the one-off factor) after the last; it points at the caller."""
+    if len(BACKENDS) < 3:
+        pytest.skip("needs two backends besides SuperLU")
+    a, b = BACKENDS[-3], BACKENDS[-2]
+
+    class Broken(slv._ENGINES[a]):
+        def _numeric(self, low, diag):
+            raise RuntimeError("broken")
+
+    monkeypatch.setitem(slv._ENGINES, a, Broken)
+    s = slv.Solver(a)
+    s.failed["superlu"] = "marked"
+    assert s._chain() == [a, b]
+    with pytest.warns(RuntimeWarning, match=rf"^solver backend '{a}' failed \(RuntimeError: broken\); using '{b}' "
+                                            rf"instead$") as w:
+        assert s.factorize(blocks()).name == b
+    assert w[0].filename == __file__
+
+    class Broken2(slv._ENGINES[b]):
+        def _numeric(self, low, diag):
+            raise RuntimeError("broken too")
+
+    monkeypatch.setitem(slv._ENGINES, b, Broken2)
+    s = slv.Solver(b)
+    s.failed["superlu"] = "marked"
+    with pytest.warns(RuntimeWarning, match=rf"^solver backend '{b}' failed \(RuntimeError: broken too\); using "
+                                            r"'superlu' instead$"):
+        f = s.factorize(blocks())
+    assert f.name == "superlu"
+    np.testing.assert_allclose(f.solve(np.ones(4)), np.linalg.solve(blocks().toarray(), np.ones(4)), rtol=1e-13,
+                               atol=1e-15)
