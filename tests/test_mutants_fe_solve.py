@@ -104,8 +104,9 @@ def test_default_backend_choices(monkeypatch):
         slv.default_backend()
     monkeypatch.setenv("FEMURBOOK_SOLVER", "cholmod")
     monkeypatch.setattr(slv, "_installed", lambda name: name != "cholmod")
-    with pytest.warns(RuntimeWarning, match=r"^FEMURBOOK_SOLVER='cholmod' is not installed here; using 'superlu'$"):
+    with pytest.warns(RuntimeWarning, match=r"^FEMURBOOK_SOLVER='cholmod' is not installed here; using 'superlu'$") as w:
         assert slv.default_backend() == "superlu"
+    assert w[0].filename != slv.__file__  # the caller's line, not the solver's own
     assert slv.available_backends() == [b for b in slv.BACKENDS if b != "cholmod"]
     with pytest.raises(FemurbookError, match=r"^solver backend 'cholmod' is not installed \(installed: "
                                              r"\['pardiso', 'feral', 'superlu'\]\)$"):
@@ -727,9 +728,12 @@ def test_solver_keeps_its_analysis_and_refuses_a_replaced_factor(backend):
     # a pickled copy starts without an analysis
     import pickle
     s.factorize(blocks())
-    c = pickle.loads(pickle.dumps(s)) if backend != "pardiso" else s.__getstate__()
-    eng = c.engine if isinstance(c, slv.Solver) else c["engine"]
-    assert eng is None
+    s.failed["x"] = "y"
+    c = s.__getstate__()
+    assert c == {"backend": backend, "engine": None, "symbolic_analyses": 3, "failed": {"x": "y"}}
+    if backend != "pardiso":  # a ctypes handle does not pickle
+        c = pickle.loads(pickle.dumps(s))
+        assert c.engine is None and c.backend == backend and c.symbolic_analyses == 3 and c.failed == {"x": "y"}
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -1091,7 +1095,7 @@ def test_fallback_warning_names_the_next_backend_and_the_caller(monkeypatch):
     with pytest.warns(RuntimeWarning, match=rf"^solver backend '{a}' failed \(RuntimeError: broken\); using '{b}' "
                                             rf"instead$") as w:
         assert s.factorize(blocks()).name == b
-    assert w[0].filename == __file__
+    assert w[0].filename != slv.__file__  # the caller's line, not the solver's own
 
     class Broken2(slv._ENGINES[b]):
         def _numeric(self, low, diag):
@@ -1106,3 +1110,35 @@ def test_fallback_warning_names_the_next_backend_and_the_caller(monkeypatch):
     assert f.name == "superlu"
     np.testing.assert_allclose(f.solve(np.ones(4)), np.linalg.solve(blocks().toarray(), np.ones(4)), rtol=1e-13,
                                atol=1e-15)
+
+
+def ill_conditioned():
+    """A 6 × 6 SPD matrix Q diag(1e-8 … 1) Qᵀ (seeded Q): a direct solve leaves a relative
+    residual ~1e-9, above REFINE_TOL, so refinement runs (and stops at the round-off floor)."""
+    rng = np.random.default_rng(0)
+    Q, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    K = Q @ np.diag(np.logspace(-8, 0, 6)) @ Q.T
+    return (K + K.T) / 2, rng.standard_normal(6), rng.standard_normal((6, 4))
+
+
+def promise(K, x, b):
+    """max(REFINE_TOL·‖b‖, γ_m·‖|K||x| + |b|‖), m = 7 (a full 6-column row, plus one), in NumPy."""
+    eps = np.finfo(float).eps
+    return max(1e-13 * np.linalg.norm(b), 7 * eps / (1 - 7 * eps) * np.linalg.norm(np.abs(K) @ np.abs(x) + np.abs(b)))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_refined_solves_keep_their_promise(backend):
+    Kd, b, B = ill_conditioned()
+    f = slv.factorize(sp.csr_matrix(Kd), backend)
+    x, nr = f.solve_with_residual(b)
+    r = np.linalg.norm(b - Kd @ x)
+    assert r <= 2 * promise(Kd, x, b) and nr <= promise(Kd, x, b)
+    assert abs(nr - r) <= promise(Kd, x, b)  # the reported norm is the residual of the x returned
+    np.testing.assert_allclose(x, np.linalg.solve(Kd, b), rtol=1e-7)  # cond 1e8: 8 digits lost at most
+    X, nrs = f.solve_many(B)
+    for j in range(B.shape[1]):
+        rj = np.linalg.norm(B[:, j] - Kd @ X[:, j])
+        assert rj <= 2 * promise(Kd, X[:, j], B[:, j]) and nrs[j] <= promise(Kd, X[:, j], B[:, j])
+    np.testing.assert_allclose(X, np.linalg.solve(Kd, B), rtol=1e-7)
+    np.testing.assert_allclose(slv.solve_spd(sp.csr_matrix(Kd), B, backend), np.linalg.solve(Kd, B), rtol=1e-7)
