@@ -624,10 +624,12 @@ def test_residual_floor_by_hand():
     b = np.array([-1.0, 0.5, 2.0])
     eps = np.finfo(float).eps
     want = 4 * eps / (1 - 4 * eps) * np.linalg.norm(np.abs(K) @ np.abs(x) + np.abs(b))
-    assert fac.residual_floor(sp.csr_matrix(K), x, b) == pytest.approx(want, rel=1e-14)
-    assert fac.residual_floor(K, x, b) == pytest.approx(want, rel=1e-14)  # a dense K converted
+    # γ's own terms differ from their neighbours' (4ε·(1 − 4ε), 4ε/(1 + 4ε)) by ~8ε relative: 4e-16 tells them apart
+    assert fac.residual_floor(sp.csr_matrix(K), x, b) == pytest.approx(want, rel=4e-16, abs=0)
+    assert fac.residual_floor(K, x, b) == pytest.approx(want, rel=4e-16, abs=0)  # a dense K converted
     Z = sp.csr_matrix((3, 3))
-    assert fac.residual_floor(Z, x, b) == pytest.approx(eps / (1 - eps) * np.linalg.norm(b), rel=1e-14)
+    assert fac.residual_floor(Z, x, b) == pytest.approx(eps / (1 - eps) * np.linalg.norm(b), rel=4e-16, abs=0)
+    assert fac.residual_floor(sp.csr_matrix((0, 0)), np.zeros(0), np.zeros(0)) == 0.0  # an empty system
 
 
 def test_diagonal_slots_and_canonical_form():
@@ -1142,3 +1144,47 @@ def test_refined_solves_keep_their_promise(backend):
         assert rj <= 2 * promise(Kd, X[:, j], B[:, j]) and nrs[j] <= promise(Kd, X[:, j], B[:, j])
     np.testing.assert_allclose(X, np.linalg.solve(Kd, B), rtol=1e-7)
     np.testing.assert_allclose(slv.solve_spd(sp.csr_matrix(Kd), B, backend), np.linalg.solve(Kd, B), rtol=1e-7)
+
+
+def test_refinement_thresholds_scale_with_the_load():
+    """The stopping test is ‖r‖ ≤ REFINE_TOL·‖b‖: relative to the load, for large and small loads alike."""
+    K = spd3()
+    Ks = sp.csr_matrix(K)
+    calls = []
+
+    def exact(r):
+        calls.append(1)
+        return np.linalg.solve(K, r)
+
+    for scale in (1e3, 1e-3):
+        b = scale * np.array([1.0, 2.0, 3.0])
+        xs = np.linalg.solve(K, b)
+        # a start 1e-15 off: ‖r‖ ~ 1e-15·‖b‖ < REFINE_TOL·‖b‖, nothing to refine
+        calls.clear()
+        x, nr = fac.refine_with_residual(exact, Ks, b, xs * (1 + 1e-15))
+        assert calls == [] and nr <= 1e-13 * np.linalg.norm(b)
+        # from zero with the exact inverse: one step reaches round-off, below REFINE_TOL·‖b‖: stop
+        calls.clear()
+        x, nr = fac.refine_with_residual(exact, Ks, b, np.zeros(3))
+        assert len(calls) == 1 and nr <= 1e-13 * np.linalg.norm(b)
+        np.testing.assert_allclose(x, xs, rtol=1e-14)
+        # contraction 0.05 a step: all three steps taken, whatever the load's size
+        calls.clear()
+        x = fac.refine(lambda r: (calls.append(1), 0.95 * np.linalg.solve(K, r))[1], Ks, b, 0.95 * xs)
+        np.testing.assert_allclose(x, (1 - 0.05**4) * xs, rtol=1e-12)
+        assert len(calls) == 3
+        # contraction 0.6: one step taken (lower, not halved), then stop
+        calls.clear()
+        x, nr = fac.refine_with_residual(lambda r: (calls.append(1), 0.4 * np.linalg.solve(K, r))[1], Ks, b, 0.4 * xs)
+        np.testing.assert_allclose(x, 0.64 * xs, rtol=1e-12)
+        assert len(calls) == 1 and nr == pytest.approx(0.36 * np.linalg.norm(b), rel=1e-12, abs=0)
+
+
+def test_pattern_of_a_matrix_without_its_last_diagonal():
+    """Row 2 stores no (2, 2): the lower triangle's column 2 is empty, l_indptr still has n + 1 entries."""
+    K = sp.csr_matrix(np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 1.0], [0.0, 1.0, 0.0]]))
+    K.eliminate_zeros()
+    p = fac.SparsityPattern(K)
+    np.testing.assert_array_equal(p.l_indptr, [0, 2, 4, 4])
+    np.testing.assert_array_equal(p.l_indices, [0, 1, 1, 2])
+    assert p.diagonal_slots is None and p.lower_index.dtype == np.int32  # int32 below 2³¹ entries: half the memory
