@@ -1188,3 +1188,52 @@ def test_pattern_of_a_matrix_without_its_last_diagonal():
     np.testing.assert_array_equal(p.l_indptr, [0, 2, 4, 4])
     np.testing.assert_array_equal(p.l_indices, [0, 1, 1, 2])
     assert p.diagonal_slots is None and p.lower_index.dtype == np.int32  # int32 below 2³¹ entries: half the memory
+
+
+def test_pattern_identity_shortcut():
+    """The very read-only arrays analysed match at once; the same row pointers with other column
+    numbers do not (K[1] couples (1, 0) and (1, 2) here instead of (1, 0) and (1, 1))."""
+    K = sp.csr_matrix(np.array([[1.0, 1, 0], [1, 1, 0], [0, 0, 1]]))
+    K.indptr.flags.writeable = K.indices.flags.writeable = False
+    p = fac.SparsityPattern(K)
+    assert p.indptr is K.indptr and p.indices is K.indices and p.matches(K)
+    K2 = sp.csr_matrix((K.data, np.array([0, 1, 0, 2, 2], dtype=K.indices.dtype), K.indptr), shape=(3, 3))
+    assert K2.indptr is K.indptr and not p.matches(K2)
+
+
+def test_canonical_form_of_sorted_duplicates():
+    """Sorted column numbers with a duplicate (row 0: columns 0, 0, 1) are not canonical: summed."""
+    U = sp.csr_matrix((np.array([1.0, 2.0, 3.0]), np.array([0, 0, 1]), np.array([0, 3, 3])), shape=(2, 2))
+    C = fac.canonical_csr(U)
+    np.testing.assert_array_equal(C.indices, [0, 1])
+    np.testing.assert_array_equal(C.data, [3.0, 3.0])
+    assert U.nnz == 3  # the caller's matrix left as it was
+
+
+def test_larger_patterns_stay_int32():
+    """A 40 × 40 tridiagonal matrix: 79 lower-triangle entries, int32 indices (int64 only past 2³¹)."""
+    n = 40
+    K = sp.diags([np.full(n - 1, -1.0), np.full(n, 2.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csr")
+    p = fac.SparsityPattern(K)
+    assert len(p.lower_index) == 2 * n - 1 and p.lower_index.dtype == np.int32
+    np.testing.assert_array_equal(p.l_indptr, np.r_[0, np.arange(1, n) * 2, 2 * n - 1])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_factor_time_lies_inside_the_call(backend):
+    import time
+    s = slv.Solver(backend)
+    for _ in range(2):
+        t0 = time.perf_counter()
+        f = s.factorize(blocks())
+        whole = time.perf_counter() - t0
+        assert 0.0 < f.factor_time <= whole and 0.0 <= f.analysis_time <= whole
+
+
+def test_a_one_off_superlu_factor_reports_no_analysis():
+    """The indefinite matrix a Cholesky backend refuses is factored by a SuperLU engine the solver
+    does not keep: it paid for no symbolic analysis."""
+    K = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, -3.0]]))
+    for backend in BACKENDS[:-1]:
+        f = slv.Solver(backend).factorize(K)
+        assert f.name == "superlu" and f.analysis_time == 0.0 and f.factor_time > 0.0
