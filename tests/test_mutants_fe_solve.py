@@ -1237,3 +1237,82 @@ def test_a_one_off_superlu_factor_reports_no_analysis():
     for backend in BACKENDS[:-1]:
         f = slv.Solver(backend).factorize(K)
         assert f.name == "superlu" and f.analysis_time == 0.0 and f.factor_time > 0.0
+
+
+# ------------------------------------------------------------------------- PARDISO's engine directly
+@needs_mkl
+def test_pardiso_engine_takes_integer_right_hand_sides():
+    """The engine converts b itself: an int vector or an (n, c ≥ 3) int block gives the float answer."""
+    K = blocks()
+    eng = pds.PardisoEngine(fac.SparsityPattern(K))
+    eng.factor(K)
+    np.testing.assert_allclose(eng.solve(np.array([1, 2, 3, 4])), np.linalg.solve(K.toarray(), [1, 2, 3, 4]),
+                               rtol=1e-13, atol=1e-15)
+    B = np.array([[1, 0, 2], [0, 1, 0], [3, 0, 1], [0, 2, 1]])
+    X = eng.solve_many(B)
+    np.testing.assert_allclose(X, np.linalg.solve(K.toarray(), B), rtol=1e-13, atol=1e-15)
+    with pytest.raises(RuntimeError, match=r"^pardiso phase 99: input inconsistent$"):
+        eng._call(99)
+    eng.release()
+
+
+@needs_mkl
+def test_pardiso_reports_the_work_of_a_dense_cholesky(capfd):
+    """A dense 300 × 300 SPD matrix: L holds at least its n(n+1)/2 lower entries and one
+    factorisation costs about n³/3 = 9 MFlop (reported as whole MFlop, here in GFlop). Quietly."""
+    n = 300
+    A = np.random.default_rng(1).standard_normal((n, n))
+    D = A @ A.T + n * np.eye(n)
+    s = slv.Solver("pardiso")
+    f = s.factorize(sp.csr_matrix(D))
+    st = s.stats
+    assert st["factor_nnz"] >= n * (n + 1) // 2
+    assert n**3 / 3 / 1e9 <= st["gflop"] <= 2 * n**3 / 3 / 1e9
+    assert st["gflop"] * 1e3 == round(st["gflop"] * 1e3)  # whole MFlop
+    st["gflop"] = -1.0
+    assert s.stats["gflop"] > 0  # a copy
+    np.testing.assert_allclose(f.solve(np.ones(n)), np.linalg.solve(D, np.ones(n)), rtol=1e-12)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""  # PARDISO's message level 0: no statistics printed
+
+
+@needs_mkl
+def test_pardiso_release_of_a_half_built_engine(monkeypatch):
+    """An engine whose __init__ failed before its handle existed releases without error; MKL that
+    cannot load makes PARDISO unavailable and names the reason."""
+    eng = pds.PardisoEngine.__new__(pds.PardisoEngine)
+    eng.K = None
+    eng.release()  # no handle: nothing to free
+    eng.pt = None
+    eng.release()
+    monkeypatch.setattr(pds, "_mkl", lambda: (_ for _ in ()).throw(OSError("cannot load")))
+    assert pds.pardiso_available() is False
+    monkeypatch.setattr(pds, "_mkl", lambda: (_ for _ in ()).throw(ImportError("missing")))
+    assert pds.pardiso_available() is False
+    monkeypatch.setattr(pds, "_mkl", lambda: (_ for _ in ()).throw(AttributeError("no pardiso")))
+    assert pds.pardiso_available() is False
+
+
+def test_mkl_runtime_search_under_each_prefix_layout(tmp_path, monkeypatch):
+    """The wheel's lib/ (shortest name first: libmkl_rt.so.2 before libmkl_rt.so.10), a conda
+    Library/bin/ (Windows) and bin/ (macOS), then the system's library search."""
+    import ctypes.util
+    import sys
+    monkeypatch.delenv("FEMURBOOK_MKL_RT", raising=False)
+    asked = []
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: asked.append(name) or None)
+    layouts = {"a": ["lib/libmkl_rt.so.10", "lib/libmkl_rt.so.2"], "b": ["Library/bin/mkl_rt.2.dll"],
+               "c": ["bin/libmkl_rt.2.dylib"], "d": []}
+    for key, files in layouts.items():
+        (tmp_path / key).mkdir()
+        for f in files:
+            (tmp_path / key / f).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / key / f).write_text("")
+    monkeypatch.setattr(sys, "base_prefix", str(tmp_path / "d"))
+    for key, want in (("a", "lib/libmkl_rt.so.2"), ("b", "Library/bin/mkl_rt.2.dll"), ("c", "bin/libmkl_rt.2.dylib")):
+        monkeypatch.setattr(sys, "prefix", str(tmp_path / key))
+        assert pds._find_mkl_rt() == str(tmp_path / key / want)
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "d"))
+    assert pds._find_mkl_rt() is None and asked == ["mkl_rt"]
+    monkeypatch.setattr(sys, "base_prefix", str(tmp_path / "b"))  # a virtual environment's base
+    assert pds._find_mkl_rt() == str(tmp_path / "b" / "Library/bin/mkl_rt.2.dll")
