@@ -1316,3 +1316,73 @@ def test_mkl_runtime_search_under_each_prefix_layout(tmp_path, monkeypatch):
     assert pds._find_mkl_rt() is None and asked == ["mkl_rt"]
     monkeypatch.setattr(sys, "base_prefix", str(tmp_path / "b"))  # a virtual environment's base
     assert pds._find_mkl_rt() == str(tmp_path / "b" / "Library/bin/mkl_rt.2.dll")
+
+
+# ------------------------------------------------------------------------- the open-source engines directly
+def arrow(n=6):
+    """An arrowhead: DOF 0 couples to every other DOF, which couple to nothing else."""
+    A = 4.0 * np.eye(n)
+    A[0, :] = A[:, 0] = 1.0
+    A[0, 0] = 10.0
+    return sp.csr_matrix(A)
+
+
+@pytest.mark.skipif(not has_module("feral"), reason="feral is not installed")
+def test_metis_order_puts_the_hub_last():
+    """Nested dissection numbers a separator after the parts it separates: the arrow's hub, whose
+    removal leaves isolated DOFs, comes last (any other place fills the whole factor)."""
+    from femurbook.fe.backends import metis_order
+    perm = metis_order(fac.SparsityPattern(arrow()))
+    assert perm is not None and perm.dtype == np.int64
+    assert sorted(perm.tolist()) == list(range(6)) and perm[-1] == 0
+
+
+@pytest.mark.skipif("cholmod" not in BACKENDS, reason="cvxopt's CHOLMOD is not installed")
+def test_cholmod_with_its_own_ordering(monkeypatch):
+    """Without a METIS ordering CHOLMOD orders by itself (AMD): the same solve and pivot ratios."""
+    from femurbook.fe import backends as bk
+    monkeypatch.setattr(bk, "metis_order", lambda pattern: None)
+    f = slv.factorize(blocks(), "cholmod")
+    np.testing.assert_allclose(sorted(f.pivot_ratio[:2]), [2 / 3, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(sorted(f.pivot_ratio[2:]), [3 / 4, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(f.solve(np.arange(1.0, 5.0)), np.linalg.solve(blocks().toarray(), np.arange(1.0, 5.0)),
+                               rtol=1e-13, atol=1e-15)
+    f = slv.factorize(arrow(), "cholmod")
+    np.testing.assert_allclose(f.solve(np.ones(6)), np.linalg.solve(arrow().toarray(), np.ones(6)), rtol=1e-13)
+
+
+@pytest.mark.parametrize("name", [b for b in ("cholmod", "feral") if b in BACKENDS])
+def test_open_engines_directly(name):
+    """Each engine refuses an indefinite matrix by name and solves an int right-hand side as floats."""
+    from femurbook.fe import backends as bk
+    Eng = {"cholmod": bk.CholmodEngine, "feral": bk.FeralEngine}[name]
+    Kbad = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, -3.0]]))
+    eng = Eng(fac.SparsityPattern(Kbad))
+    label = {"cholmod": "CHOLMOD", "feral": "feral"}[name]
+    with pytest.raises(fac.SingularMatrixError, match=rf"^the stiffness matrix is not positive definite \({label}: "):
+        eng.factor(Kbad)
+    eng = Eng(fac.SparsityPattern(arrow()))
+    for _ in range(2):  # the first factorisation and a refactorisation of the same pattern
+        eng.factor(arrow())
+        x = eng.solve(np.array([1, 0, 2, 0, 0, 3]))
+        np.testing.assert_allclose(x, np.linalg.solve(arrow().toarray(), [1.0, 0, 2, 0, 0, 3]), rtol=1e-13)
+        assert x.dtype == np.float64
+    # the hub eliminated last: pivot 10 − 5·(1·1/4) = 8.75 of 10; the leaves' pivots are their diagonals
+    # (if eliminated first) — either way the product of the ratios is det(K)/Π diag
+    det = np.linalg.det(arrow().toarray())
+    assert np.prod(eng.pivot_ratio) == pytest.approx(det / (10.0 * 4.0**5), rel=1e-12)
+
+
+def test_superlu_engine_directly():
+    """SuperLU in symmetric mode with diagonal pivots: the arrow's ratios multiply to det(K)/Π diag,
+    and a singular matrix is refused by name."""
+    eng = SuperLUEngine(None)
+    eng.factor(arrow())
+    det = np.linalg.det(arrow().toarray())
+    assert np.prod(eng.pivot_ratio) == pytest.approx(det / (10.0 * 4.0**5), rel=1e-12)
+    np.testing.assert_allclose(eng.solve(np.ones(6)), np.linalg.solve(arrow().toarray(), np.ones(6)), rtol=1e-13)
+    assert eng.K is not None and eng.factorisations == 1
+    S = sp.csr_matrix(np.array([[1.0, 1.0], [1.0, 1.0]]))
+    with pytest.raises(fac.SingularMatrixError, match=r"^the stiffness matrix is singular \(SuperLU: "):
+        eng.factor(S)
+    assert eng.K is None and eng.factorisations == 2
