@@ -511,8 +511,9 @@ def test_second_solve_reuses_pattern_and_analysis():
 
 
 def test_a_structure_too_soft_for_small_displacements():
-    """u = P·L/(E·A) = 1e3·100/(1·1e-6) = 1e11 mm on a 100 mm bar: 1e9 times its size > 1e6."""
-    s = Structure(np.array([[0.0, 0], [100.0, 0]]), solver="superlu")
+    """u = P·L/(E·A) = 1e3·100/(1·1e-6) = 1e11 mm on a 100 mm bar: 1e9 times its size > 1e6. The
+    size is the largest extent along an axis (100 mm here, though x runs from 1000 to 1100 mm)."""
+    s = Structure(np.array([[1000.0, 0], [1100.0, 0]]), solver="superlu")
     s.add_bars([[0, 1]], area=1e-6, E=1.0)
     s.fix([0])
     s.fix([1], "y")
@@ -1386,3 +1387,34 @@ def test_superlu_engine_directly():
     with pytest.raises(fac.SingularMatrixError, match=r"^the stiffness matrix is singular \(SuperLU: "):
         eng.factor(S)
     assert eng.K is None and eng.factorisations == 2
+
+
+def test_too_soft_shells_and_an_overflowing_solve():
+    """CST shells 1e-6 mm thick of E = 1e-6 MPa pulled with 2 × 500 N: ε = P/(L·t·E) = 1e14,
+    u = ε·L = 1e15 mm on a 10 mm square. A 45° bar pair of E·A = √2·1e-305 N loaded with 2e6 N
+    would move 2e311 mm: beyond double precision, no finite displacement at all."""
+    Lq = 10.0
+    s = Structure(np.array([[0.0, 0, 0], [Lq, 0, 0], [Lq, Lq, 0], [0, Lq, 0]]), solver="superlu")
+    s.add_shells([[0, 1, 2], [0, 2, 3]], thickness=1e-6, E=1e-6, nu=0.25, membrane="cst")
+    s.fix([0, 1, 2, 3], "z rx ry rz")
+    s.fix([0], "x y")
+    s.fix([3], "x")
+    s.add_load([1, 2], [500.0, 0, 0])
+    with pytest.raises(FemurbookError, match=r"^the solve gives a displacement of 1e\+15 mm at node [12], 1e\+14 times "
+                                             r"the structure's size of 10 mm: .*\(smallest: shell thickness 1e-06 mm, "
+                                             r"shell E 1e-06 MPa\)$"):
+        s.solve()
+    s = Structure(np.array([[0.0, 0], [1.0, 1.0], [2.0, 0.0]]), solver="superlu")
+    s.add_bars([[0, 1], [1, 2]], area=1e-5, E=np.sqrt(2) * 1e-300)
+    s.fix([0, 2])
+    s.add_load([1], [2e6 / np.sqrt(2), 2e6 / np.sqrt(2)])
+    with pytest.raises(MechanismError, match=r"^the solve produced non-finite displacements"):
+        s.solve()
+
+
+def test_a_degenerate_shell_is_refused():
+    s = Structure(np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [0, 1.0, 0]]))
+    with pytest.raises(FemurbookError, match=r"^shell 0 \(nodes \[0, 1, 2\]\) is a degenerate triangle: its nodes are "
+                                             r"coincident or collinear$"):
+        s.add_shells([[0, 1, 2]], 1.0)
+    assert len(s.shells) == 0
