@@ -1418,3 +1418,88 @@ def test_a_degenerate_shell_is_refused():
                                              r"coincident or collinear$"):
         s.add_shells([[0, 1, 2]], 1.0)
     assert len(s.shells) == 0
+
+
+# ------------------------------------------------------------------------- the assembly's own promises
+def test_bar_only_nodes_name_the_rotation_and_the_node():
+    """The error names the rotation asked for (ry here) and the node (2), for fixes and moments alike."""
+    X = np.array([[0.0, 0, 0], [100.0, 0, 0], [100.0, 100.0, 0]])
+    for dof, name in (("ry", "ry"), ("rz", "rz"), ("rx", "rx")):
+        s = Structure(X)
+        s.add_beams([[0, 1]], radius=2.0)
+        s.add_bars([[1, 2]], area=1.0)
+        s.fix([0])
+        s.fix([2], dof)
+        with pytest.raises(FemurbookError, match=rf"^node 2 carries no rotations \(only bars meet there\), so its DOF "
+                                                 rf"'{name}' cannot be fixed$"):
+            s.solve()
+    for k in range(3):  # a moment about x, y or z at the bar-only node 2
+        s = Structure(X)
+        s.add_beams([[0, 1]], radius=2.0)
+        s.add_bars([[1, 2]], area=1.0)
+        s.fix([0])
+        M = np.zeros(3)
+        M[k] = 1.0
+        s.add_moment([2], M)
+        with pytest.raises(FemurbookError, match=r"^a moment is applied at node 2, where only bars meet"):
+            s.solve()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_hair_thin_beam_with_free_rotations_first(backend):
+    """As the hair-thin beam above, but its end 0 only held in x y z: node 0's rotations are the
+    first free DOFs (rows 0-2 of K), stiffened by the beam however thin. The bars along x, y, z
+    carry the load at node 1 alone; the beam's rotation at 0 follows from its own equations."""
+    L, Eb, A0, r = 100.0, 10000.0, 1e4, 1e-4
+    X = np.array([[0.0, 0, 0], [L, 0, 0], [2 * L, 0, 0], [L, L, 0], [L, 0, L]])
+    s = Structure(X, solver=backend)
+    s.add_beams([[0, 1]], radius=r, E=Eb)
+    s.add_bars([[1, 2], [1, 3], [1, 4]], area=A0, E=Eb)
+    s.fix([0], "x y z")
+    s.fix([2, 3, 4])
+    s.fix([1], "rx ry rz")
+    assert s.free_dof_index()[0, 3:].tolist() == [0, 1, 2]
+    s.add_load([1], [5.0, 0, 0])
+    res = s.solve()
+    np.testing.assert_allclose(res.displacement[1, 0], 5.0 / (Eb * A0 / L + Eb * np.pi * r**2 / L), rtol=1e-10)
+    np.testing.assert_allclose(res.rotation[0], 0.0, atol=1e-12)
+
+
+def test_element_slots_rebuilt_by_hand():
+    """One plane bar 0-1 along x, node 0 pinned: the element matrix's 16 entries (DOFs 0-3) land
+    in K only where row and column are free (DOFs 2, 3): entries 10, 11, 14, 15, in K's slots 0-3."""
+    from femurbook.fe import assembly
+    s = Structure(np.array([[0.0, 0], [10.0, 0]]))
+    s.add_bars([[0, 1]], area=1.0, E=100.0)
+    s.fix([0])
+    asm = s._assembly_data()
+    assert asm.scatter is not None and asm.slot is None  # a bar set is linear in its areas: the maps hold K
+    keep, slot = assembly.element_slots(asm)
+    np.testing.assert_array_equal(np.flatnonzero(keep), [10, 11, 14, 15])
+    np.testing.assert_array_equal(slot, [0, 1, 2, 3])
+    K = s.stiffness()
+    np.testing.assert_allclose(K.toarray(), [[10.0, 0.0], [0.0, 0.0]], atol=1e-15)
+    assert not K.indptr.flags.writeable and not K.indices.flags.writeable  # the shared pattern is read-only
+    assert K.has_sorted_indices and K.has_canonical_format and fac.canonical_csr(K) is K
+
+
+def test_a_star_of_bars_has_sorted_rows():
+    """A hub joined to 40 nodes on a helix: its K rows hold 41 node blocks, laid out in sorted
+    column order; K equals the hand-built one."""
+    m = 40
+    t = np.linspace(0, 4 * np.pi, m)
+    X = np.vstack([[0.0, 0, 0], np.c_[100 * np.cos(t), 100 * np.sin(t), 10 * t - 60]])
+    bars = [[0, i] for i in range(m, 0, -1)]
+    s = Structure(X)
+    s.add_bars(bars, area=1.0, E=1000.0)
+    s.fix(np.arange(1, m + 1))
+    K = s.stiffness()
+    np.testing.assert_allclose(K.toarray(), truss_K(X, bars, 1000.0)[:3, :3], rtol=1e-13)
+    s2 = Structure(X)
+    s2.add_bars(bars, area=1.0, E=1000.0)
+    K2 = s2.stiffness()  # no supports: the hub's rows couple all 41 nodes (123 columns)
+    assert np.diff(K2.indptr).max() == 3 * (m + 1)
+    for i in range(K2.shape[0]):
+        row = K2.indices[K2.indptr[i]:K2.indptr[i + 1]]
+        assert np.all(np.diff(row) > 0), i
+    np.testing.assert_allclose(K2.toarray(), truss_K(X, bars, 1000.0), rtol=1e-13, atol=1e-12)
