@@ -1503,3 +1503,45 @@ def test_a_star_of_bars_has_sorted_rows():
         row = K2.indices[K2.indptr[i]:K2.indptr[i + 1]]
         assert np.all(np.diff(row) > 0), i
     np.testing.assert_allclose(K2.toarray(), truss_K(X, bars, 1000.0), rtol=1e-13, atol=1e-12)
+
+
+@pytest.mark.parametrize("bending", ["dkmt", "dkt"])
+def test_cst_patch_with_a_bar_and_a_beam_by_hand(bending):
+    """Three element sets: the CST square, a bar along its bottom edge 0-1 and a beam along its top
+    edge 3-2. Under u = ε x, v = −ν ε y both edges stretch by ε with no bending (the top edge moves
+    as a whole in y), so the exact field holds when node 1 also carries E_b·A_b·ε and node 2 the
+    beam's E·πr²·ε."""
+    Lq, t, Es, nu, Eb, Ab, r, eps = 10.0, 0.5, 1000.0, 0.25, 2000.0, 3.0, 0.5, 1e-3
+    s = Structure(np.array([[0.0, 0, 0], [Lq, 0, 0], [Lq, Lq, 0], [0, Lq, 0]]), solver="superlu")
+    s.add_bars([[0, 1]], area=Ab, E=Eb)
+    s.add_shells([[0, 1, 2], [0, 2, 3]], thickness=t, E=Es, nu=nu, membrane="cst", bending=bending)
+    s.add_beams([[3, 2]], radius=r, E=Eb, nu=0.3)
+    s.fix([0, 1, 2, 3], "z rx ry rz")
+    s.fix([0], "x y")
+    s.fix([3], "x")
+    share = Es * eps * t * Lq / 2
+    s.add_load([1], [share + Eb * Ab * eps, 0, 0])
+    s.add_load([2], [share + Eb * np.pi * r**2 * eps, 0, 0])
+    res = s.solve()
+    np.testing.assert_allclose(res.displacement, [[0, 0, 0], [eps * Lq, 0, 0], [eps * Lq, -nu * eps * Lq, 0],
+                                                  [0, -nu * eps * Lq, 0]], atol=1e-13)
+    np.testing.assert_allclose(res.beam_axial_strain, [eps], rtol=1e-9)
+    np.testing.assert_allclose(res.beam_force, [Eb * np.pi * r**2 * eps], rtol=1e-9)
+    np.testing.assert_allclose(res.bar_force, [Eb * Ab * eps], rtol=1e-10)
+    np.testing.assert_allclose(res.shell_strain, [eps, eps], rtol=1e-10)
+
+
+def test_an_unconnected_last_node_has_no_stiffness():
+    """Node 3 belongs to no element: K has 5 free rows (node 1's x, node 2's x y, node 3's x y), the
+    last two empty, and the solve names node 3."""
+    s = Structure(np.array([[0.0, 0], [1.0, 0], [0.0, 1.0], [5.0, 5.0]]))
+    s.add_bars([[0, 1], [1, 2], [0, 2]], area=1.0, E=100.0)
+    s.fix([0])
+    s.fix([1], "y")
+    K = s.stiffness()
+    assert K.shape == (5, 5) and K.indptr.tolist()[-3:] == [K.nnz] * 3
+    assert s.free_dof_index()[3, :2].tolist() == [3, 4]
+    s.add_load([2], [1.0, 0])
+    with pytest.raises(MechanismError, match=r"node 3 can move in DOF 'x' without straining any element \(it has no "
+                                             r"stiffness at all\)"):
+        s.solve()
