@@ -1545,3 +1545,104 @@ def test_an_unconnected_last_node_has_no_stiffness():
     with pytest.raises(MechanismError, match=r"node 3 can move in DOF 'x' without straining any element \(it has no "
                                              r"stiffness at all\)"):
         s.solve()
+
+
+def test_the_displacement_limit_of_a_structure_under_a_millimetre():
+    """A 0.5 mm bar: the limit is 1e6 × 0.5 mm = 5e5 mm. u = P·L/(E·A) = P·0.5/1: 7.5e5 mm for
+    P = 1.5e6 N is refused, 2.5e5 mm for P = 5e5 N is an answer."""
+    s = Structure(np.array([[0.0, 0], [0.5, 0]]), solver="superlu")
+    s.add_bars([[0, 1]], area=1.0, E=1.0)
+    s.fix([0])
+    s.fix([1], "y")
+    s.add_load([1], [1.5e6, 0])
+    with pytest.raises(FemurbookError, match=r"^the solve gives a displacement of 7\.5e\+05 mm at node 1, 1\.5e\+06 "
+                                             r"times the structure's size of 0\.5 mm"):
+        s.solve()
+    s.clear_loads()
+    s.add_load([1], [5e5, 0])
+    assert s.solve().displacement[1, 0] == pytest.approx(2.5e5, rel=1e-12, abs=0)
+
+
+def test_residual_bound_by_its_definition():
+    """The square braced by a weak diagonal (area 1e-9), pulled sideways with 1e-3 N: the solve is
+    ill-conditioned, so its bound max(REFINE_TOL, γ_m·‖|K||u| + |f|‖/‖f‖) is well above REFINE_TOL;
+    evaluated here in NumPy from the hand-built K (m: the most stored entries in a row, plus one)."""
+    X = np.array([[0.0, 0], [1.0, 0], [1.0, 1.0], [0, 1.0]])
+    bars = [[0, 1], [1, 2], [2, 3], [3, 0], [0, 2]]
+    s = Structure(X, solver="superlu")
+    s.add_bars(bars, area=[1.0, 1.0, 1.0, 1.0, 1e-9], E=1000.0)
+    s.fix([0])
+    s.fix([1], "y")
+    P = 1e-3
+    s.add_load([2], [P, 0.0])
+    r = s.solve()
+    free = [2, 4, 5, 6, 7]  # node 1 x, node 2 x y, node 3 x y
+    K = truss_K(X, bars, 1000.0 * np.array([1.0, 1.0, 1.0, 1.0, 1e-9]))[np.ix_(free, free)]
+    u = r.displacement.ravel()[free]
+    f = np.zeros(5)
+    f[1] = P
+    m = int(np.diff(s.stiffness().indptr).max()) + 1
+    eps = np.finfo(float).eps
+    bound = m * eps / (1 - m * eps) * np.linalg.norm(np.abs(K) @ np.abs(u) + np.abs(f)) / np.linalg.norm(f)
+    assert bound > 1e3 * fac.REFINE_TOL
+    assert r.residual_bound == pytest.approx(bound, rel=1e-6, abs=0)
+    assert np.linalg.norm(K @ u - f) / np.linalg.norm(f) <= 2 * r.residual_bound
+    assert r.residual <= r.residual_bound
+    np.testing.assert_allclose(r.bar_force[4], P * np.sqrt(2), rtol=1e-4)
+
+
+def test_elements_added_after_an_assembly_are_solved():
+    """Each add_* drops the assembly it makes stale. A bar first assembled alone, then the tet of
+    the uniaxial test joined to it: in z at node 3 the tet (E/6, V = 1/6) and the bar (E_b·A_b/L_b)
+    act in parallel on the uniform field, w₃ = P/(E/6 + E_b·A_b/L_b)."""
+    X = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, 0, 3.0]])
+    s = Structure(X, solver="superlu")
+    s.add_bars([[3, 4]], area=0.5, E=400.0)  # k = 400·0.5/2 = 100 N/mm
+    s.fix([0, 1, 2, 4])
+    s.fix([3], "x y")  # only w₃ free: N₃ = z, so the tet's stiffness there is E·V·(∂N₃/∂z)² = E/6
+    s.stiffness()
+    s.add_solids([[0, 1, 2, 3]], 1200.0, nu=0.0)  # E/6 = 200 N/mm
+    s.add_load([3], [0, 0, 3.0])
+    np.testing.assert_allclose(s.solve().displacement[3, 2], 3.0 / (200.0 + 100.0), rtol=1e-10)
+    # the cantilever on its bar spring, the beam added after the bar was assembled
+    L, Lb, r, Eb, Ab = 100.0, 50.0, 2.0, 10000.0, 0.01
+    c = Structure(np.array([[0.0, 0, 0], [L, 0, 0], [L, 0, -Lb]]), solver="superlu")
+    c.add_bars([[1, 2]], area=Ab, E=Eb)
+    c.fix([0, 2])
+    c.stiffness()
+    c.add_beams([[0, 1]], radius=r, E=Eb)
+    c.add_load([1], [0, 0, -3.0])
+    EI = Eb * np.pi * r**4 / 4
+    np.testing.assert_allclose(c.solve().displacement[1, 2], -3.0 / (3 * EI / L**3 + Eb * Ab / Lb), rtol=1e-10)
+    # the CST patch's shells added after its edge bar was assembled
+    Lq, t, Es, nu, eps = 10.0, 0.5, 1000.0, 0.25, 1e-3
+    p = Structure(np.array([[0.0, 0, 0], [Lq, 0, 0], [Lq, Lq, 0], [0, Lq, 0]]), solver="superlu")
+    p.add_bars([[0, 1]], area=3.0, E=2000.0)
+    p.stiffness()
+    p.add_shells([[0, 1, 2], [0, 2, 3]], thickness=t, E=Es, nu=nu, membrane="cst")
+    p.fix([0, 1, 2, 3], "z rx ry rz")
+    p.fix([0], "x y")
+    p.fix([3], "x")
+    share = Es * eps * t * Lq / 2
+    p.add_load([1], [share + 2000.0 * 3.0 * eps, 0, 0])
+    p.add_load([2], [share, 0, 0])
+    np.testing.assert_allclose(p.solve().displacement[2, :2], [eps * Lq, -nu * eps * Lq], rtol=1e-10)
+
+
+def test_dof_map_with_node_0_free():
+    """Nothing fixed at node 0 in x: it is free row 0; node 0's y fixed; node 1 pinned."""
+    s = Structure(np.array([[0.0, 0], [1.0, 0], [0.0, 1.0]]))
+    s.add_bars([[0, 1], [0, 2], [1, 2]], area=1.0)
+    s.fix([0], "y")
+    s.fix([1])
+    idx = np.full((3, 6), -1)
+    idx[0, 0], idx[2, 0], idx[2, 1] = 0, 1, 2
+    np.testing.assert_array_equal(s.free_dof_index(), idx)
+
+
+def test_a_case_with_a_moment_about_x_at_a_bar_node_is_refused():
+    s = v_truss("superlu")
+    L = np.zeros((1, 3, 6))
+    L[0, 1, 3] = 2.0
+    with pytest.raises(FemurbookError, match=r"^case 0 applies a moment at node 1, where only bars meet"):
+        s.solve_cases(L)
