@@ -1646,3 +1646,19 @@ def test_a_case_with_a_moment_about_x_at_a_bar_node_is_refused():
     L[0, 1, 3] = 2.0
     with pytest.raises(FemurbookError, match=r"^case 0 applies a moment at node 1, where only bars meet"):
         s.solve_cases(L)
+
+
+def test_timings_of_several_cases_are_parts_of_the_call():
+    import time
+    s = v_truss("superlu")
+    loads = np.zeros((3, 3, 2))
+    loads[:, 2, 1] = [-1.0, -2.0, -3.0]
+    for _ in range(2):
+        t0 = time.perf_counter()
+        rs = s.solve_cases(loads)
+        whole = time.perf_counter() - t0
+        T = rs[0].timings
+        for k, v in T.items():
+            assert 0.0 <= v <= whole, k
+        assert T["assembly"] + T["factor"] + T["substitution"] + T["recovery"] <= whole
+        assert T["substitution"] > 0.0 and T["recovery"] > 0.0
