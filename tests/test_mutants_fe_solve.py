@@ -1343,7 +1343,10 @@ def test_cholmod_with_its_own_ordering(monkeypatch):
     """Without a METIS ordering CHOLMOD orders by itself (AMD): the same solve and pivot ratios."""
     from femurbook.fe import backends as bk
     monkeypatch.setattr(bk, "metis_order", lambda pattern: None)
-    f = slv.factorize(blocks(), "cholmod")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no fallback to another backend
+        f = slv.factorize(blocks(), "cholmod")
+    assert f.name == "cholmod"
     np.testing.assert_allclose(sorted(f.pivot_ratio[:2]), [2 / 3, 1.0], rtol=1e-12)
     np.testing.assert_allclose(sorted(f.pivot_ratio[2:]), [3 / 4, 1.0], rtol=1e-12)
     np.testing.assert_allclose(f.solve(np.arange(1.0, 5.0)), np.linalg.solve(blocks().toarray(), np.arange(1.0, 5.0)),
