@@ -107,6 +107,26 @@ def test_planar_bars_in_3d_leave_out_of_plane_free():
         s.solve()
 
 
+def test_thin_bars_hold_a_node_beside_a_far_stiffer_element():
+    """A node held only by near-zero bars is no mechanism because something else is stiff.
+
+    The adapted femur has nodes whose every bar is removed (radius 0.001 mm) and, elsewhere,
+    elements over 1e14 times as stiff (a sliver of micrometre edges). Here: node 0 tied by three
+    bars (a = 1e-6 mm², L = 10 mm) along x, y, z to fixed nodes; node 4 by one bar of
+    A = 1e5 mm², l = 1e-3 mm: stiffnesses E a/L = 1e-4 and E A/l = 1e11 N/mm. By hand:
+    u0 = P L/(E a), u4 = Q l/(E A)."""
+    E, a, L, A, ell, P, Q = 1000.0, 1e-6, 10.0, 1e5, 1e-3, 1e-3, 1.0
+    X = np.array([[0.0, 0, 0], [L, 0, 0], [0, L, 0], [0, 0, L], [20.0, 0, 0], [20.0 + ell, 0, 0]])
+    s = Structure(X)
+    s.add_bars([[0, 1], [0, 2], [0, 3], [4, 5]], [a, a, a, A], E=E)
+    s.fix([1, 2, 3, 5])
+    s.fix([4], "y z")
+    s.add_load([0, 4], [[P, 0, 0], [-Q, 0, 0]])
+    u = s.solve().displacement[:, :3]
+    assert u[0] == pytest.approx([P * L / (E * a), 0.0, 0.0], rel=1e-9, abs=1e-12)
+    assert u[4, 0] == pytest.approx(-Q * ell / (E * A), rel=1e-9)
+
+
 def test_collinear_chain_is_a_mechanism():
     """Two collinear bars: the middle node can move sideways without straining them."""
     nodes = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])

@@ -39,6 +39,9 @@ from .solve import Solver
 
 #: A pivot smaller than this fraction of its diagonal entry marks a mechanism.
 MECHANISM_PIVOT_RATIO = 1e-11
+#: a diagonal entry at most this fraction of the largest one of the same kind (translation or
+#: rotation) at its own node is round-off: the DOF has no stiffness at all
+ZERO_DIAGONAL = 1e-14
 #: largest |force| (N) or |moment| (N·mm) accepted at a node: far beyond any physical load
 MAX_LOAD = 1e15
 #: a displacement beyond this many times the structure's size is no answer of a linear
@@ -46,6 +49,22 @@ MAX_LOAD = 1e15
 MAX_DISPLACEMENT_RATIO = 1e6
 #: the attribute holding each element kind's size (what the adaptation changes)
 SIZE_OF = {"bars": "bar_area", "shells": "shell_thickness", "beams": "beam_radius", "solids": "solid_E"}
+
+
+def node_scale(asm: _assembly.Assembly, diag: np.ndarray) -> np.ndarray:
+    """(nfree,) for each free DOF the largest |diagonal| among the free DOFs of its own node and
+    kind (translations N/mm, rotations N·mm/rad). What a DOF's stiffness is measured against: a
+    node held only by thin elements has small but real stiffness, whatever the rest holds."""
+    node, comp = np.nonzero(asm.dof >= 0)
+    free = asm.free_index[asm.dof[node, comp]]
+    keep = free >= 0
+    group = 2 * node[keep] + (comp[keep] >= 3)
+    free = free[keep]
+    largest = np.zeros(2 * len(asm.dof))
+    np.maximum.at(largest, group, np.abs(diag[free]))
+    out = np.zeros(asm.nfree)
+    out[free] = largest[group]
+    return out
 
 
 class Structure:
@@ -360,8 +379,7 @@ class Structure:
         if nf == 0:
             raise FemurbookError("every DOF is fixed: there is nothing to solve")
         diag = diagonal(K, asm.diagonal)
-        scale = np.abs(diag).max()
-        zero = np.flatnonzero(np.abs(diag) <= 1e-14 * scale)
+        zero = np.flatnonzero(np.abs(diag) <= ZERO_DIAGONAL * node_scale(asm, diag))
         if zero.size and asm.rotation_stiff is not None:
             # a beam gives every rotation at its nodes stiffness (4EI/L, GJ/L > 0) however thin it is:
             # a near-zero beam's r⁴ makes it small against the thickest shell, never zero
