@@ -478,6 +478,39 @@ def test_a_resumed_run_continues_the_clock_and_the_checkpoint(tmp_path, monkeypa
     np.testing.assert_array_equal(again.bar_sections, whole.bar_sections)
 
 
+def test_a_resumed_run_appends_only_its_new_states(tmp_path):
+    """States 0 and 1 are written after iteration 0 (one block of 2); the resumed run adds state 2
+    (a block of 1) to the same states file."""
+    from femurbook.method.checkpoint import _read_checkpoint
+
+    ck = tmp_path / "ck.npz"
+    adapt(one_bar(), PAPER.replace(max_iterations=1), checkpoint=ck, progress=False)
+    assert _read_checkpoint(ck)[1].blocks == [2]
+    adapt(one_bar(), PAPER.replace(max_iterations=3), checkpoint=ck, resume=True, progress=False)
+    assert _read_checkpoint(ck)[1].blocks == [2, 1]
+
+
+def test_a_run_finished_at_its_limit_resumed_at_the_same_limit_solves_nothing(tmp_path):
+    ck = tmp_path / "ck.npz"
+    adapt(one_bar(), PAPER.replace(max_iterations=1), checkpoint=ck, progress=False)
+    seen = []
+    res = adapt(one_bar(), PAPER.replace(max_iterations=1), checkpoint=ck, resume=True, progress=False,
+                on_checkpoint=seen.append)
+    assert seen == [] and res.iterations == 1 and not res.converged
+    np.testing.assert_array_equal(res.bar_sections, [[0], [K1]])
+
+
+def test_bars_and_shells_resume_to_the_uninterrupted_end(tmp_path):
+    ck = tmp_path / "ck.npz"
+    adapt(bar_and_strip(), PAPER.replace(max_iterations=1), checkpoint=ck, progress=False)
+    res = adapt(bar_and_strip(), checkpoint=ck, resume=True, progress=False)
+    assert res.converged and res.iterations == 2
+    np.testing.assert_array_equal(res.bar_sections, [[0], [K1], [K1]])
+    np.testing.assert_array_equal(res.shell_sections, [[0, 0], [KS1, KS1], [KS1, KS1]])
+    np.testing.assert_allclose(res.shell_strain, [S1, S1], rtol=1e-9)
+    np.testing.assert_allclose(res.bar_strain, [E1], rtol=1e-9)
+
+
 def test_resume_without_a_checkpoint_file_or_without_resume_starts_afresh(tmp_path):
     ck = tmp_path / "ck.npz"
     seen = []
@@ -485,6 +518,9 @@ def test_resume_without_a_checkpoint_file_or_without_resume_starts_afresh(tmp_pa
     assert seen == [0, 1, 2] and res.iterations == 2
     seen.clear()
     adapt(one_bar(), checkpoint=ck, resume=False, progress=False, on_checkpoint=seen.append)
+    assert seen == [0, 1, 2]
+    seen.clear()
+    adapt(one_bar(), checkpoint=ck, progress=False, on_checkpoint=seen.append)  # resume is off unless asked
     assert seen == [0, 1, 2]
     seen.clear()
     adapt(one_bar(), resume=True, progress=False, on_checkpoint=seen.append)  # no checkpoint: none written
@@ -560,11 +596,14 @@ def test_progress_counts_the_updates(capsys):
     assert bar.bar.total == 5 and bar.bar.n == 1 and bar.bar.desc == "the bar" and not bar.bar.disable
     bar(None, {"iteration": 0, "effective_bars": 7, "bars_unchanged": np.nan})
     assert bar.bar.n == 1 and bar.bar.postfix == "effective_bars=7, unchanged=-"
-    bar(None, {"iteration": 2, "effective_bars": 6, "bars_unchanged": 0.25})
+    bar(None, {"iteration": 1, "effective_bars": 6, "bars_unchanged": 0.25})
     assert bar.bar.n == 2 and bar.bar.postfix == "effective_bars=6, unchanged=0.250"
+    bar(None, {"iteration": 2, "effective_bars": 6, "bars_unchanged": 1.0})
+    assert bar.bar.n == 3 and bar.bar.postfix == "effective_bars=6, unchanged=1.000"
+    assert bar.bar.unit == "it" and bar.bar.leave is True
     bar.close()
     err = capsys.readouterr().err
-    assert "the bar" in err and "2/5" in err and "it" in err
+    assert "the bar" in err and "3/5" in err
     quiet = Progress(5, 0, "q", False)
     assert quiet.bar.disable
     quiet.close()
@@ -576,10 +615,12 @@ def test_checkpointing_writes_after_every_step_and_once_more_at_the_end(tmp_path
 
     ck = tmp_path / "ck.npz"
     saving = Checkpointing(ck, "f" * 64, StatesLog.fresh(ck, 1), PAPER)
-    saving.close(State([np.array([0], np.int16)], [np.zeros(0, np.int16)]))
-    assert not ck.exists() and saving.untimed == -1  # nothing written yet: nothing to time
     st = State([np.array([0], np.int16)], [np.zeros(0, np.int16)])
+    saving.close(st)
+    assert not ck.exists() and saving.untimed == -1  # nothing written yet: nothing to time
     step(one_bar(), PAPER, st)
+    saving.close(st)
+    assert not ck.exists()  # a row solved but not yet checkpointed is not written by close
     writes = []
     real = saving._write
     monkeypatch.setattr(saving, "_write", lambda state: (writes.append(len(state.rows)), real(state)))
@@ -624,7 +665,8 @@ def test_daily_stimulus_by_hand():
     np.testing.assert_allclose(one, [-1.5e-3, -1.5e-3], rtol=1e-13)  # an exact tie of contributions: the first
     pos = combine_strains(np.array([[3e-3], [1e-3]]), "daily", cycles=[1, 1])
     assert pos[0] == pytest.approx(41 ** 0.25 * 1e-3, rel=1e-13)
-    assert combine_strains(np.array([[0.0], [0.0]]), "daily", cycles=[1, 1])[0] == 0.0
+    zero = combine_strains(np.array([[0.0], [-0.0]]), "daily", cycles=[1, 1])
+    assert zero[0] == 0.0 and not np.signbit(zero[0])  # no strain: +0, not -0
 
 
 @pytest.mark.parametrize("strains, method, kw, message", [
