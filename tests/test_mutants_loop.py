@@ -246,6 +246,13 @@ def test_two_cases_on_one_bar_take_the_larger_strain():
     np.testing.assert_allclose(res.history["max_displacement_mm"][0], 80.0 * L / (E * A0), rtol=1e-9)
 
 
+def test_cases_of_forces_only_are_the_cases_with_zero_moments():
+    forces = two_cases()[:, :, :3]  # (c, n, 3): no moment columns
+    res = adapt(one_bar(), PAPER.replace(max_iterations=1), cases=forces, progress=False)
+    assert res.bar_sections[1, 0] == bar_section(np.sqrt(80.0 / (E * TARGET) / np.pi))
+    np.testing.assert_allclose(res.history["compliance_Nmm"][0], (50.0 ** 2 + 80.0 ** 2) * L / (E * A0), rtol=1e-9)
+
+
 def test_two_cases_on_one_bar_daily_stimulus():
     """ε = ((n1 ε1⁴ + n2 ε2⁴)/(n1 + n2))^(1/4) with n = 3, 1: the update scales A by ε/ε_t."""
     e1, e2 = 50.0 / (E * A0), 80.0 / (E * A0)
@@ -476,6 +483,24 @@ def test_a_resumed_run_continues_the_clock_and_the_checkpoint(tmp_path, monkeypa
                   on_checkpoint=seen.append)
     assert seen == [] and again.iterations == 2 and again.converged
     np.testing.assert_array_equal(again.bar_sections, whole.bar_sections)
+
+
+def test_a_checkpoint_of_the_start_state_alone_resumes_from_iteration_0(tmp_path, monkeypatch):
+    """A checkpoint with no solved state (history empty, state 0 only) runs the whole loop, timed
+    from 0 s: the wall times 2, 5, 8 of a fresh run on the one-tick clock."""
+    from femurbook.method.checkpoint import _write_checkpoint, model_fingerprint
+    from femurbook.method.states import StatesLog
+
+    ck = tmp_path / "ck.npz"
+    b0, s0 = np.array([0], np.int16), np.zeros(0, np.int16)
+    fp = model_fingerprint(one_bar(), PAPER, b0, s0)
+    _write_checkpoint(ck, fp, StatesLog.fresh(ck, 1), PAPER, [], [b0], [s0], (np.zeros(1), np.zeros(0)), False)
+    monkeypatch.setattr(observers, "time", Clock())
+    seen = []
+    res = adapt(one_bar(), PAPER.replace(max_iterations=1), checkpoint=ck, resume=True, progress=False,
+                on_checkpoint=seen.append)
+    assert seen == [0, 1] and res.history["wall_time_s"].tolist() == [2.0, 7.0]
+    np.testing.assert_array_equal(res.bar_sections, [[0], [K1]])
 
 
 def test_a_resumed_run_appends_only_its_new_states(tmp_path):

@@ -86,7 +86,7 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     ``progress`` shows a tqdm bar. ``on_checkpoint(iteration)`` is called after every
     checkpoint write. The structure is left sized as the last state.
 
-    ``cases`` (c, n, 6): several load cases (N, N·mm) solved each iteration with one
+    ``cases`` (c, n, 6), or (c, n, d) forces only: several load cases (N, N·mm) solved each iteration with one
     factorisation instead of the structure's own loads; an element's stimulus is then
     ``stimulus`` ("max": the largest |strain| over the cases; "daily": the weighted power mean
     with ``cycles`` per day, see :func:`femurbook.method.stimulus.combine_strains`), the rule

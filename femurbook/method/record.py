@@ -255,7 +255,8 @@ def response(loads, results) -> dict:
         u = np.zeros((len(f), 6))
         u[:, : x.displacement.shape[1]] = x.displacement
         u[:, 3:] = x.rotation
-        compliance += float(np.sum(f * u))
+        f = np.asarray(f, float)
+        compliance += float(np.sum(f * u[:, : f.shape[1]]))  # (n, d) forces only, or (n, 6) with moments
     worst = results[0] if len(results) == 1 else max(results, key=lambda x: x.residual / x.residual_bound)
     return {"compliance_Nmm": compliance,
             "max_displacement_mm": max(float(np.linalg.norm(x.displacement, axis=1).max()) for x in results),
