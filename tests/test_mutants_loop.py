@@ -616,8 +616,24 @@ def test_adapt_hands_progress_and_checkpointing_their_arguments(tmp_path, monkey
     assert log.rows == 0 and isinstance(saving.closed, State) and saving.closed.solved == 2
 
 
-def test_progress_counts_the_updates(capsys):
+def test_progress_counts_the_updates(capsys, monkeypatch):
+    from tqdm import tqdm
+
+    monkeypatch.setattr(tqdm, "monitor_interval", 0)  # no monitor thread
     bar = Progress(5, 1, "the bar", True)
+    try:
+        _progress_checks(bar)
+    finally:
+        bar.close()
+    err = capsys.readouterr().err
+    assert "the bar" in err and "3/5" in err
+    quiet = Progress(5, 0, "q", False)
+    assert quiet.bar.disable
+    quiet.close()
+    assert "q:" not in capsys.readouterr().err
+
+
+def _progress_checks(bar):
     assert bar.bar.total == 5 and bar.bar.n == 1 and bar.bar.desc == "the bar" and not bar.bar.disable
     bar(None, {"iteration": 0, "effective_bars": 7, "bars_unchanged": np.nan})
     assert bar.bar.n == 1 and bar.bar.postfix == "effective_bars=7, unchanged=-"
@@ -626,13 +642,6 @@ def test_progress_counts_the_updates(capsys):
     bar(None, {"iteration": 2, "effective_bars": 6, "bars_unchanged": 1.0})
     assert bar.bar.n == 3 and bar.bar.postfix == "effective_bars=6, unchanged=1.000"
     assert bar.bar.unit == "it" and bar.bar.leave is True
-    bar.close()
-    err = capsys.readouterr().err
-    assert "the bar" in err and "3/5" in err
-    quiet = Progress(5, 0, "q", False)
-    assert quiet.bar.disable
-    quiet.close()
-    assert "q:" not in capsys.readouterr().err
 
 
 def test_checkpointing_writes_after_every_step_and_once_more_at_the_end(tmp_path, monkeypatch):
