@@ -138,6 +138,29 @@ def test_a_bar_in_the_lazy_zone_keeps_its_size():
     assert res.history["bars_in_lazy_zone"].tolist() == [1.0, 1.0]
 
 
+def two_bars():
+    """Two separate bars along x: bar 0 at ε(target) (lazy), bar 1 under 50 N."""
+    s = Structure(np.array([[0.0, 0, 0], [L, 0, 0], [0, 10, 0], [L, 10, 0]]))
+    s.add_bars([[0, 1], [2, 3]], area=A0)
+    s.fix([0, 2])
+    s.fix([1, 3], "y z")
+    s.add_load([1], [1250e-6 * E * A0, 0.0, 0.0])
+    s.add_load([3], [50.0, 0.0, 0.0])
+    return s
+
+
+def test_the_convergence_test_reads_the_run_s_own_parameters():
+    """After the first update bar 0 keeps its section and bar 1 moves: half the bars unchanged.
+    The paper's test (99 %) waits one more iteration; with unchanged_fraction = 0.5 it passes at once."""
+    paper = adapt(two_bars(), progress=False)
+    assert paper.converged and paper.iterations == 2
+    np.testing.assert_array_equal(paper.bar_sections, [[0, 0], [0, K1], [0, K1]])
+    np.testing.assert_allclose(paper.history["bars_unchanged"][1:], [0.5, 1.0])
+    half = adapt(two_bars(), PAPER.replace(unchanged_fraction=0.5), progress=False)
+    assert half.converged and half.iterations == 1
+    np.testing.assert_array_equal(half.bar_sections, [[0, 0], [0, K1]])
+
+
 def test_the_starting_radius_is_snapped_and_given_per_bar():
     """r0 = 0.1 + 1.9·40.3/255 snaps to section 40; the rule starts from there."""
     r0 = bar_radius(40.3)
