@@ -204,6 +204,7 @@ def test_shells_alone():
     assert res.converged and res.iterations == 2 and res.bar_sections.shape == (3, 0)
     np.testing.assert_array_equal(res.shell_sections, [[0, 0], [KS1, KS1], [KS1, KS1]])
     assert np.isnan(res.history["bar_strain_max"][0]) and res.history["effective_bars"].tolist() == [0, 0, 0]
+    assert res.bar_strain.shape == (0,) and res.shell_strain == pytest.approx([S1, S1], rel=1e-9)
 
 
 def test_a_beam_is_resized_by_its_axial_strain():
