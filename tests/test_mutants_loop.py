@@ -192,6 +192,29 @@ def test_bars_and_shells_together_by_hand():
     np.testing.assert_array_equal(res.shell_sections[1], [shell_section(shell_thickness(20) * s0 / TARGET)] * 2)
 
 
+def test_the_bar_update_reads_the_run_s_own_mechanostat():
+    """ε_t = 2000 µε (lazy 1800-2200 µε): A1 = 50/(E·2000 µε) = 1.389 mm², r1 = 0.6649 mm, 75.82 steps
+    -> section 76 (0.6663 mm), whose strain 1992 µε is lazy: converged after 2 iterations."""
+    from femurbook.method.mechanostat import Mechanostat
+
+    p = PAPER.replace(mechanostat=Mechanostat(target_strain=2000e-6, lazy_zone=(1800e-6, 2200e-6)))
+    res = adapt(one_bar(), p, progress=False)
+    k = bar_section(np.sqrt(50.0 / (E * 2000e-6) / np.pi))
+    assert k == 76 and 1800e-6 < 50.0 / (E * np.pi * bar_radius(k) ** 2) < 2200e-6
+    assert res.converged and res.iterations == 2
+    np.testing.assert_array_equal(res.bar_sections, [[0], [k], [k]])
+
+
+def test_the_shell_update_reads_the_run_s_own_parameters():
+    """Equation 5 of Phillips et al. 2015 (shell_relaxation 1/2): T1 = T0/2·(1 + ε0/ε_t) =
+    0.05·(1 + 2.667) = 0.1833 mm, 2.15 steps -> section 2 (the linear rule gives section 4)."""
+    p = PAPER.replace(shell_relaxation=0.5, max_iterations=1)
+    res = adapt(bar_and_strip(), p, progress=False)
+    k = shell_section(0.1 / 2 * (1 + S0 / TARGET))
+    assert k == 2
+    np.testing.assert_array_equal(res.shell_sections, [[0, 0], [k, k]])
+
+
 def test_shells_alone():
     s = bar_and_strip()
     strip = Structure(s.nodes[2:] - [0, 10, 0])
