@@ -550,6 +550,30 @@ def test_a_checkpoint_of_the_start_state_alone_resumes_from_iteration_0(tmp_path
     np.testing.assert_array_equal(res.bar_sections, [[0], [K1]])
 
 
+def test_a_one_file_checkpoint_resumes_into_a_states_file(tmp_path):
+    """A checkpoint of format 1 (every state in the .npz) after iteration 1 of the bar resumes to
+    the uninterrupted end, and the run goes on in format 2 with all three states in its states file."""
+    from femurbook.method.checkpoint import _read_checkpoint
+    from femurbook.method.record import _result_arrays
+
+    ck = tmp_path / "run.npz"
+    adapt(one_bar(), PAPER.replace(max_iterations=1), checkpoint=ck, progress=False)
+    res, _ = _read_checkpoint(ck)
+    with np.load(ck) as z:
+        fingerprint = z["fingerprint"]
+    res.bar_length, res.shell_area = np.array([L]), np.zeros(0)
+    arrays = _result_arrays(res)
+    arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=fingerprint)
+    np.savez(ck, **arrays)
+    (tmp_path / "run.sections-a.bin").unlink()
+    resumed = adapt(one_bar(), PAPER, checkpoint=ck, resume=True, progress=False)
+    np.testing.assert_array_equal(resumed.bar_sections, [[0], [K1], [K1]])
+    assert resumed.converged and resumed.iterations == 2
+    back, log = _read_checkpoint(ck)
+    assert log.blocks == [3]
+    np.testing.assert_array_equal(back.bar_sections, [[0], [K1], [K1]])
+
+
 def test_a_resumed_run_appends_only_its_new_states(tmp_path):
     """States 0 and 1 are written after iteration 0 (one block of 2); the resumed run adds state 2
     (a block of 1) to the same states file."""
