@@ -322,9 +322,9 @@ def test_the_cases_are_part_of_the_checkpoint_s_model(tmp_path):
         with pytest.raises(CheckpointError, match="was written for a different model or different parameters"):
             adapt(one_bar(), PAPER, checkpoint=ck, resume=True, progress=False, **other)
         assert ck.read_bytes() == before
-    # cycles as floats are the same cycles: resumed to the end
-    res = adapt(one_bar(), PAPER, cases=two_cases(), stimulus="daily", cycles=[3.0, 1.0], checkpoint=ck, resume=True,
-                progress=False)
+    # cycles as floats and loads as integers are the same run: resumed to the end
+    res = adapt(one_bar(), PAPER, cases=two_cases().astype(np.int64), stimulus="daily", cycles=[3.0, 1.0],
+                checkpoint=ck, resume=True, progress=False)
     whole = adapt(one_bar(), PAPER, cases=two_cases(), stimulus="daily", cycles=[3, 1], progress=False)
     assert res.converged and res.iterations == whole.iterations
     np.testing.assert_array_equal(res.bar_sections, whole.bar_sections)
