@@ -330,6 +330,20 @@ def test_the_cases_are_part_of_the_checkpoint_s_model(tmp_path):
     np.testing.assert_array_equal(res.bar_sections, whole.bar_sections)
 
 
+def test_the_shape_of_the_cases_is_part_of_the_checkpoint_s_model(tmp_path):
+    """Two forces-only cases (2, n, 3) and one case with moments (1, n, 6) can hold the same bytes:
+    a checkpoint of the one is not the other's."""
+    ck = tmp_path / "ck.npz"
+    s = bar_and_strip()
+    forces = np.zeros((2, len(s.nodes), 3))
+    forces[0, 1, 0], forces[0, 3, 0], forces[0, 4, 0] = 50.0, 15.0, 15.0
+    forces[1] = 0.5 * forces[0]
+    adapt(bar_and_strip(), PAPER.replace(max_iterations=1), cases=forces, checkpoint=ck, progress=False)
+    with pytest.raises(CheckpointError, match="was written for a different model or different parameters"):
+        adapt(bar_and_strip(), PAPER, cases=forces.reshape(1, len(s.nodes), 6), checkpoint=ck, resume=True,
+              progress=False)
+
+
 def test_solve_cases_carries_the_first_case_and_combines_the_strains():
     s = one_bar()
     s.set_bar_area(A0)
