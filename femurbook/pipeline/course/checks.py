@@ -1532,7 +1532,7 @@ def _ex_8_3(ns, values):
 # --- chapter 9: beams -------------------------------------------------------------------------------
 
 #: exercise 9.1's trabecula: E (MPa), tip load P (N), length L (mm), radius r0 (mm), target (strain)
-TRABECULA = dict(E=18000.0, P=0.01, L=4.0, r0=0.1, target=1250e-6)
+TRABECULA = dict(E=E_BONE, P=0.01, L=4.0, r0=0.1, target=1250e-6)
 
 
 def cantilever_strain(radius, E=TRABECULA["E"], P=TRABECULA["P"], L=TRABECULA["L"]) -> float:
@@ -1782,7 +1782,7 @@ def _ex_10_3(ns, values):
 # --- chapter 11: the femur after a hip replacement ---------------------------------------------------
 
 #: the shaft tube of chapter 11's first section: E (MPa), the cortical tube's and the stem's areas (mm²)
-SHAFT_TUBE = dict(E_bone=18000.0, A_bone=np.pi * (14.0**2 - 8.0**2), A_stem=np.pi * 6.0**2)
+SHAFT_TUBE = dict(E_bone=E_BONE, A_bone=np.pi * (14.0**2 - 8.0**2), A_stem=np.pi * 6.0**2)
 
 
 @_exercise("11.1", 2, "E_80 (MPa: the stem modulus that leaves the bone of the shaft tube 80 % of the load)",
