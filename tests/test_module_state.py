@@ -48,7 +48,8 @@ def test_registries_cannot_be_changed():
     from femurbook.pipeline.notebooks import ADMONITIONS
 
     graded = ["0.1", "0.2", "1.1", "1.2", "1.3", "1.4", "2.1", "2.2", "2.3", "2.4", "3.1", "3.2", "3.3", "3.4",
-              "4.1", "4.2", "4.3", "5.1", "5.2", "5.3", "5.4", "6.1", "6.2", "6.3", "6.4", "6.5", "7.1", "7.2", "7.3"]
+              "3.5", "4.1", "4.2", "4.3", "5.1", "5.2", "5.3", "5.4", "6.1", "6.2", "6.3", "6.4", "6.5", "7.1",
+              "7.2", "7.3", "8.1", "8.2", "8.3", "9.1", "9.2", "10.1", "10.2", "10.3", "11.1", "11.2"]
     assert list(EXERCISES) == graded                       # every graded exercise, in the chapters' order
     assert ADMONITIONS["seealso"] == "See also" and ADMONITIONS["tip"] == "Tip"
     for registry in (EXERCISES, ADMONITIONS):
