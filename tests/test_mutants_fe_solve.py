@@ -1411,8 +1411,10 @@ def test_too_soft_shells_and_an_overflowing_solve():
     s.add_bars([[0, 1], [1, 2]], area=1e-5, E=np.sqrt(2) * 1e-300)
     s.fix([0, 2])
     s.add_load([1], [2e6 / np.sqrt(2), 2e6 / np.sqrt(2)])
-    with pytest.raises(MechanismError, match=r"^the solve produced non-finite displacements"):
+    with pytest.raises(FemurbookError, match=r"^the solve overflowed double precision \(largest load 1\.41e\+06\): "
+                                             r"the loads, sizes or moduli are far outside any physical range") as err:
         s.solve()
+    assert not isinstance(err.value, MechanismError)  # every pivot passed: too soft, not a mechanism
 
 
 def test_a_degenerate_shell_is_refused():

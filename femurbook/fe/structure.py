@@ -418,7 +418,8 @@ class Structure:
             t_solved = time.perf_counter()
             t_sub += t_solved - t
             if not np.all(np.isfinite(u_free)):
-                raise MechanismError("the solve produced non-finite displacements: the structure is a mechanism")
+                # every pivot passed the mechanism check: the answer is beyond double precision
+                raise FemurbookError(overflow_message(float(np.abs(f_free).max())))
             f_norm = max(np.linalg.norm(f_free), 1e-300)
             residual = float(r_norm / f_norm)
             if not np.isfinite(residual):
