@@ -1667,3 +1667,35 @@ def test_timings_of_several_cases_are_parts_of_the_call():
             assert 0.0 <= v <= whole, k
         assert T["assembly"] + T["factor"] + T["substitution"] + T["recovery"] <= whole
         assert T["substitution"] > 0.0 and T["recovery"] > 0.0
+
+
+def test_node_scale_by_hand():
+    """The scale a DOF's diagonal is judged against: the largest |diagonal| among the free DOFs of
+    its own node and kind (translations x y z, rotations rx ry rz). Three nodes written out: node 0
+    with six DOFs (global DOF 0 its x, free index 0), node 1 with three of which y is fixed, node 2
+    with six of which rx is fixed, node 3 with three, all fixed (last, so that a fixed DOF taken
+    for a free one would overwrite the last free DOF's scale)."""
+    from types import SimpleNamespace
+
+    from femurbook.fe.structure import node_scale
+
+    dof = np.array([[0, 1, 2, 3, 4, 5], [6, 7, 8, -1, -1, -1], [9, 10, 11, 12, 13, 14], [15, 16, 17, -1, -1, -1]])
+    free_index = np.array([0, 1, 2, 3, 4, 5, 6, -1, 7, 8, 9, 10, -1, 11, 12, -1, -1, -1])
+    #                    node 0: x    y    z    rx   ry   rz | node 1: x  z | node 2: x   y   z   ry   rz
+    diag = np.array([7.0, -2.0, 3.0, 0.5, -9.0, 1.0, 4.0, 6.0, 2.0, 8.0, 5.0, 0.25, 0.125])
+    asm = SimpleNamespace(dof=dof, free_index=free_index, nfree=13)
+    expected = np.array([7.0, 7.0, 7.0, 9.0, 9.0, 9.0, 6.0, 6.0, 8.0, 8.0, 8.0, 0.25, 0.25])
+    np.testing.assert_array_equal(node_scale(asm, diag), expected)
+
+
+def test_a_round_off_stiffness_at_node_zero_is_no_stiffness():
+    """Node 0, free, on one bar along y (x = 1e-9 mm off the axis: n_x² ≈ 1e-22, its x stiffness
+    round-off against its y stiffness E·A/L): the x DOF, global DOF 0 and free index 0, has no
+    stiffness, and the solve says so for that node and DOF."""
+    s = Structure(np.array([[1e-9, 0.0, 0.0], [0.0, 100.0, 0.0]]), solver="superlu")
+    s.add_bars([[0, 1]], area=1.0, E=1000.0)
+    s.fix([1], "all")
+    s.fix([0], "z")
+    s.add_load([0], [0.0, 10.0, 0.0])
+    with pytest.raises(MechanismError, match=r"node 0\b.*\bx\b.*no stiffness at all"):
+        s.solve()
