@@ -18,12 +18,10 @@ from __future__ import annotations
 
 import base64
 import functools
-import http.server
 import os
 import re
 import shutil
 import tempfile
-import threading
 from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
@@ -36,9 +34,6 @@ SHOTS = BOOK / "_build" / "screenshots"
 REQUIRED = os.environ.get("FEMURBOOK_BOOK_CHECK") == "1"
 PAGES = [p.stem + ".html" for p in chapters(BOOK)] + [Path(n).stem + ".html" for n in BACK_MATTER
                                                        if (BOOK / n).exists()]
-CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                  "--disable-dev-shm-usage", "--window-size=1280,1000")
 #: MyST source that must never reach a reader: directives, roles, target labels.
 #: (A role counts with its backtick: a code cell may well print an f-string's "{ref}".)
 RAW_MYST = re.compile(r"```\{|:::\{|\{(?:ref|numref|eq|doc|cite(?::\w+)?|math|term)\}`|"
@@ -57,36 +52,25 @@ def _binary(*names):
     return None
 
 
-class _Quiet(http.server.SimpleHTTPRequestHandler):
-    def log_message(self, *args):
-        pass
-
-
 @pytest.fixture(scope="module")
 def site():
     """(base URL, Selenium driver) with the built book served on an ephemeral localhost port."""
     if not (HTML / "index.html").exists():
         _unavailable(f"the web book is not built ({HTML}/index.html missing): run `python -m femurbook book`")
     try:
-        from selenium import webdriver
-        from selenium.webdriver.chrome.service import Service
+        import selenium  # noqa: F401
     except ImportError:
         _unavailable("selenium is not installed (pip install -e '.[docs]')")
     browser, driver_path = _binary("chromium", "chromium-browser"), _binary("chromedriver")
     if not (browser and driver_path):
         _unavailable("Debian's chromium and chromium-driver are needed (apt-get install chromium chromium-driver)")
 
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(_Quiet, directory=str(HTML)))
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
+    from femurbook.pipeline.book import chromium, serve
+
+    server = serve(HTML)
     profile = tempfile.mkdtemp(prefix="femurbook-chromium-")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = browser
-    for flag in CHROMIUM_FLAGS + (f"--user-data-dir={profile}",):
-        opts.add_argument(flag)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
-    os.environ.setdefault("SE_OFFLINE", "true")  # Selenium Manager must not look for drivers on the web
-    driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=opts)
+    driver = chromium(browser, driver_path, profile, flags=("--window-size=1280,1000",),
+                      capabilities={"goog:loggingPrefs": {"browser": "ALL", "performance": "ALL"}})
     driver.set_page_load_timeout(60)
     driver.set_script_timeout(60)
     SHOTS.mkdir(parents=True, exist_ok=True)

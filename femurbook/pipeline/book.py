@@ -125,21 +125,53 @@ Promise.all([math, ...images]).then(() => done('ok'), e => done('error: ' + e));
 """
 
 
+#: a headless Chromium that reaches nothing but the local server
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                  "--disable-dev-shm-usage")
+
+
+def serve(directory):
+    """A started HTTP server of ``directory`` on an ephemeral localhost port (``shutdown`` it)."""
+    import functools
+    import http.server
+    import threading
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(directory)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
+def chromium(browser, driver_path, profile, flags=(), capabilities=None):
+    """A Selenium driver of Debian's ``browser`` through ``driver_path``, its profile in ``profile``."""
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = browser
+    for flag in CHROMIUM_FLAGS + tuple(flags) + (f"--user-data-dir={profile}",):
+        opts.add_argument(flag)
+    for name, value in (capabilities or {}).items():
+        opts.set_capability(name, value)
+    os.environ.setdefault("SE_OFFLINE", "true")  # Selenium Manager must not look for drivers on the web
+    return webdriver.Chrome(service=Service(executable_path=driver_path), options=opts)
+
+
 def screenshot(path, html=None, page=SHOT_PAGE, anchor=SHOT_ANCHOR, window=SHOT_WINDOW, above=250) -> Path:
     """A PNG of ``page`` of the built book (``html``, default ``book/_build/html``) in a
     ``window`` (width, height) px, scrolled so that the element ``#anchor`` starts ``above`` px
     below the top. Needs Selenium and Debian's chromium and chromium-driver."""
-    import functools
-    import http.server
     import tempfile
-    import threading
 
     html = Path(html) if html is not None else BOOK / "_build" / "html"
     if not (html / page).is_file():
         raise FemurbookError(f"{html / page} is missing: build the book first (python -m femurbook book)")
     try:
-        from selenium import webdriver
-        from selenium.webdriver.chrome.service import Service
+        import selenium  # noqa: F401
     except ImportError as exc:
         raise FemurbookError("the screenshot needs Selenium (pip install -e '.[docs]')") from exc
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -148,20 +180,9 @@ def screenshot(path, html=None, page=SHOT_PAGE, anchor=SHOT_ANCHOR, window=SHOT_
         raise FemurbookError("the screenshot needs Debian's chromium and chromium-driver (apt-get install chromium "
                              "chromium-driver)")
 
-    class Quiet(http.server.SimpleHTTPRequestHandler):
-        def log_message(self, *args):
-            pass
-
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=str(html)))
-    threading.Thread(target=server.serve_forever, daemon=True).start()
+    server = serve(html)
     profile = tempfile.mkdtemp(prefix="femurbook-chromium-")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = browser
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-dev-shm-usage",
-                 "--disable-background-networking", "--hide-scrollbars", f"--user-data-dir={profile}"):
-        opts.add_argument(flag)
-    os.environ.setdefault("SE_OFFLINE", "true")  # Selenium Manager must not look for drivers on the web
-    driver = webdriver.Chrome(service=Service(executable_path=driver_path), options=opts)
+    driver = chromium(browser, driver_path, profile, flags=("--hide-scrollbars",))
     try:
         driver.set_script_timeout(60)
         width, height = window
