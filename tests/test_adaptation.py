@@ -4,7 +4,7 @@ import pytest
 
 from femurbook import Structure
 from femurbook.method.adaptation import (
-    HISTORY_COLUMNS, TIMING_COLUMNS, AdaptationResult, CheckpointError, adapt, bar_lengths, history_csv,
+    HISTORY_COLUMNS, TIMING_COLUMNS, AdaptationResult, CheckpointError, adapt, trabecular_lengths, history_csv,
 )
 from femurbook.method.mechanostat import PAPER, SizeLimits, bar_area
 from femurbook.errors import ParameterError
@@ -57,7 +57,7 @@ def test_plane_ground_structure_converges_and_records():
     # records agree with the state they describe
     r = res.bar_radius
     assert h["effective_bars"][-1] == res.effective_bars == np.count_nonzero(r > 0.001)
-    L = bar_lengths(s)
+    L = trabecular_lengths(s)
     assert h["trabecular_volume_mm3"][-1] == pytest.approx(np.sum(bar_area(r[r > 0.001]) * L[r > 0.001]))
     assert h["trabecular_volume_mm3"][0] == pytest.approx(np.sum(np.pi * 0.01 * L))
     # bars were removed and the structure stiffened (compliance fell)
@@ -279,15 +279,14 @@ def test_a_fresh_run_keeps_the_old_checkpoint_usable_until_its_own_first_write(t
 def test_a_one_file_checkpoint_of_the_earlier_format_resumes(tmp_path):
     """Checkpoints written before the states file (format 1: every state in the .npz) are read and
     resumed to the same result; the run continues in the current format."""
-    from femurbook.method.checkpoint import _read_checkpoint
+    from femurbook.method.checkpoint import _read_checkpoint, fingerprint_format2
     from femurbook.method.record import _result_arrays
 
     ck = tmp_path / "run.npz"
     adapt(_cantilever(), PAPER.replace(max_iterations=2), checkpoint=ck, progress=False)
     res, _ = _read_checkpoint(ck)
-    with np.load(ck) as z:
-        fingerprint = z["fingerprint"]
-    res.bar_length, res.shell_area = bar_lengths(_cantilever()), np.zeros(0)
+    fingerprint = np.array(fingerprint_format2(_cantilever(), PAPER, res.bar_sections[0], res.shell_sections[0]))
+    res.bar_length, res.shell_area = trabecular_lengths(_cantilever()), np.zeros(0)
     arrays = _result_arrays(res)
     arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=fingerprint)
     np.savez(ck, **arrays)
@@ -295,4 +294,4 @@ def test_a_one_file_checkpoint_of_the_earlier_format_resumes(tmp_path):
     resumed = adapt(_cantilever(), PAPER, checkpoint=ck, resume=True, progress=False)
     _same(adapt(_cantilever(), PAPER, progress=False), resumed)
     with np.load(ck) as z:
-        assert str(z["format"]) == "femurbook-adaptation-checkpoint-2"
+        assert str(z["format"]) == "femurbook-adaptation-checkpoint-3"

@@ -16,7 +16,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "femurbook"
 #: lowest first; a module may import from its own layer's subpackage and from any lower layer
 LAYERS = [
     {"errors", "__version__"},
-    {"io"},
+    {"io", "hashing"},
     {"fe"},
     {"method"},
     {"femur"},

@@ -44,6 +44,7 @@ def test_cached_data_are_read_only():
 
 
 def test_registries_cannot_be_changed():
+    from femurbook.fe.elements import KINDS
     from femurbook.pipeline.course.checks import EXERCISES
     from femurbook.pipeline.notebooks import ADMONITIONS
 
@@ -52,7 +53,8 @@ def test_registries_cannot_be_changed():
               "7.2", "7.3", "8.1", "8.2", "8.3", "9.1", "9.2", "10.1", "10.2", "10.3", "11.1", "11.2"]
     assert list(EXERCISES) == graded                       # every graded exercise, in the chapters' order
     assert ADMONITIONS["seealso"] == "See also" and ADMONITIONS["tip"] == "Tip"
-    for registry in (EXERCISES, ADMONITIONS):
+    assert list(KINDS) == ["bars", "shells", "beams", "solids"]  # the assembly order
+    for registry in (EXERCISES, ADMONITIONS, KINDS):
         with pytest.raises(TypeError):
             registry["x"] = None
 

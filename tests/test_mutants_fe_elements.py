@@ -827,7 +827,8 @@ def test_bar_set_by_hand():
     """A 3-4-5 bar (1, 2, 3)→(4, 6, 3), E = 200, A = 2: E·A/L = 80 N/mm along n = (0.6, 0.8, 0); and a bar along z."""
     nodes = np.array([[1.0, 2, 3], [4.0, 6, 3], [0.0, 0, 0], [0.0, 0, 2]])
     bs = elements.BarSet(nodes, np.array([[0, 1], [2, 3]]), 200.0)
-    assert (len(bs), bs.kind, bs.stimulus, bs.rotational, bs.linear) == (2, "bars", "bar_strain", False, True)
+    assert (len(bs), bs.kind, bs.element, bs.values, bs.adapted, bs.rotational, bs.linear) == (
+        2, "bars", "bar", ("area", "E"), True, False, True)
     np.testing.assert_array_equal(bs.edof(_dofs(4), 3), [[0, 1, 2, 6, 7, 8], [12, 13, 14, 18, 19, 20]])
     np.testing.assert_array_equal(bs.edof(_dofs(4), 2), [[0, 1, 6, 7], [12, 13, 18, 19]])
     area = np.array([2.0, 0.5])
@@ -844,8 +845,8 @@ def test_bar_set_by_hand():
     np.testing.assert_allclose(bs.nodal_forces(area, u), [K0 @ u[0], K1 @ u[1]], atol=1e-12)
     np.testing.assert_allclose(bs.nodal_forces(area, u[1:], np.array([1])), [K1 @ u[1]], atol=1e-12)
     rec = bs.recover(area, u)
-    np.testing.assert_allclose(rec["bar_strain"], [0.01, -0.001], rtol=1e-12)
-    np.testing.assert_allclose(rec["bar_force"], [4.0, -0.1], rtol=1e-12)
+    np.testing.assert_allclose(rec["strain"], [0.01, -0.001], rtol=1e-12)
+    np.testing.assert_allclose(rec["force"], [4.0, -0.1], rtol=1e-12)
 
 
 def test_shell_set_is_t_km_plus_t_cubed_kb():
@@ -854,7 +855,8 @@ def test_shell_set_is_t_km_plus_t_cubed_kb():
     nodes = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0], [1.0, 1, 0]])
     conn = np.array([[0, 1, 2], [1, 3, 2]])
     ss = elements.ShellSet(nodes, conn, 1.0, 0.0, np.array([1.0, 1.0]), "cst", "dkt")
-    assert (ss.kind, ss.stimulus, ss.rotational, ss.linear) == ("shells", "shell_strain", True, True)
+    assert (ss.kind, ss.element, ss.values, ss.adapted, ss.rotational, ss.linear) == (
+        "shells", "shell", ("thickness", "E", "nu"), True, True, True)
     np.testing.assert_array_equal(ss.edof(_dofs(4), 3)[1], np.r_[6:12, 18:24, 12:18])
     t = np.array([2.0, 0.5])
     K = ss.matrices(t)
@@ -883,10 +885,10 @@ def test_shell_set_is_t_km_plus_t_cubed_kb():
     u[:, 0::6] = nodes[conn][:, :, 0] * 1e-3                 # u_x = 1e-3·x: uniaxial stretch
     np.testing.assert_allclose(ss.nodal_forces(t, u), np.einsum("eij,ej->ei", K, u), atol=1e-15)
     rec = ss.recover(t, u)
-    np.testing.assert_allclose(rec["shell_strain"], [1e-3, 1e-3], rtol=1e-12)
-    np.testing.assert_allclose(rec["shell_membrane_strain"][:, 0, 0], 1e-3, rtol=1e-12)
-    np.testing.assert_allclose(rec["shell_surface_strain"]["top"][0], [1e-3, 0, 0], atol=1e-15)
-    np.testing.assert_allclose(rec["shell_surface_strain"]["bottom"][0], [1e-3, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(rec["strain"], [1e-3, 1e-3], rtol=1e-12)
+    np.testing.assert_allclose(rec["membrane_strain"][:, 0, 0], 1e-3, rtol=1e-12)
+    np.testing.assert_allclose(rec["surface_strain"]["top"][0], [1e-3, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(rec["surface_strain"]["bottom"][0], [1e-3, 0, 0], atol=1e-15)
 
 
 def test_shell_set_with_transverse_shear_rebuilds_at_the_new_thickness():
@@ -908,15 +910,15 @@ def test_shell_set_with_transverse_shear_rebuilds_at_the_new_thickness():
     ss.keep_only(np.array([0]))                              # a set that rebuilds keeps everything
     np.testing.assert_array_equal(ss.matrices(t), K)
     rec = ss.recover(t, np.zeros((2, 18)))
-    np.testing.assert_array_equal(rec["shell_strain"], [0.0, 0.0])
+    np.testing.assert_array_equal(rec["strain"], [0.0, 0.0])
 
 
 def test_beam_set_by_hand():
     """Beams along x and along z, r = 0.5 and 1, E = 80, ν = 0.25: K = E·πr²·K_axial + E·πr⁴/4·K_flex."""
     nodes = np.array([[0.0, 0, 0], [2.0, 0, 0], [2.0, 0, 3.0]])
     bs = elements.BeamSet(nodes, np.array([[0, 1], [1, 2]]), 80.0, 0.25)
-    assert (bs.kind, bs.stimulus, bs.rotational, bs.stiffens_rotations, bs.sparse_terms) == (
-        "beams", "beam_strain", True, True, True)
+    assert (bs.kind, bs.element, bs.values, bs.adapted, bs.rotational, bs.stiffens_rotations, bs.sparse_terms) == (
+        "beams", "beam", ("radius", "E", "nu"), True, True, True, True)
     np.testing.assert_array_equal(bs.edof(_dofs(3), 3)[1], np.r_[6:18])
     r = np.array([0.5, 1.0])
     cA, cI = bs.coefficients(r)
@@ -934,16 +936,17 @@ def test_beam_set_by_hand():
     u = np.zeros((2, 12))
     u[0, 6] = 2e-3                                            # the first beam stretched by 1e-3
     rec = bs.recover(r, u)
-    np.testing.assert_allclose(rec["beam_axial_strain"], [1e-3, 0.0], atol=1e-18)
-    np.testing.assert_allclose(rec["beam_force"], [EA * 1e-3, 0.0], rtol=1e-12)
-    np.testing.assert_allclose(rec["beam_strain"], [1e-3, 0.0], atol=1e-18)
-    assert rec["beam_bending_strain"].shape == (2, 2)
+    np.testing.assert_allclose(rec["axial_strain"], [1e-3, 0.0], atol=1e-18)
+    np.testing.assert_allclose(rec["force"], [EA * 1e-3, 0.0], rtol=1e-12)
+    np.testing.assert_allclose(rec["strain"], [1e-3, 0.0], atol=1e-18)
+    assert rec["bending_strain"].shape == (2, 2)
 
 
 def test_solid_set_by_hand():
     nodes = np.vstack([TET, [[2.0, 3.0, 4.0]]])
     ss = elements.SolidSet(nodes, np.array([[0, 1, 2, 3], [1, 4, 2, 3]]), 0.25)
-    assert (ss.kind, ss.stimulus, ss.rotational) == ("solids", "solid_strain", False)
+    assert (ss.kind, ss.element, ss.values, ss.adapted, ss.rotational, ss.nodes_per_element) == (
+        "solids", "solid", ("E", "nu"), False, False, (4, 10))
     np.testing.assert_array_equal(ss.edof(_dofs(5), 3)[0], [0, 1, 2, 6, 7, 8, 12, 13, 14, 18, 19, 20])
     B = _tet_b_by_hand()
     D = solids.elasticity_matrix(1.0, 0.25)[0]
@@ -955,13 +958,13 @@ def test_solid_set_by_hand():
     ue = np.column_stack([1e-3 * nodes[ss.conn][:, :, 0], np.zeros((2, 4)), np.zeros((2, 4))])
     ue = np.stack([ue[:, :4], ue[:, 4:8], ue[:, 8:]], axis=2).reshape(2, 12)
     rec = ss.recover(E, ue)
-    np.testing.assert_allclose(rec["solid_stress"][:, 0], [0.12, 3.0 * 1.2e-3], rtol=1e-10)
+    np.testing.assert_allclose(rec["stress"][:, 0], [0.12, 3.0 * 1.2e-3], rtol=1e-10)
 
 
 def test_element_set_interface_defaults():
     es = elements.ElementSet()
     es.conn = np.array([[0, 2]])
-    assert len(es) == 1 and es.kind == "?" and es.stimulus == "?" and es.linear is True
+    assert len(es) == 1 and es.kind == "?" and es.element == "?" and es.adapted is False and es.linear is True
     assert es.rotational is False and es.stiffens_rotations is False and es.sparse_terms is False
     np.testing.assert_array_equal(es.edof(_dofs(3), 3), [np.r_[0:6, 12:18]])
     for f in (es.unit_terms, lambda: es.coefficients(None), lambda: es.recover(None, None)):

@@ -215,7 +215,7 @@ def test_mixed_beam_and_bar_dof_map():
     idx[2, :3] = [6, 7, 8]
     np.testing.assert_array_equal(s.free_dof_index(), idx)
     f = s.formulation()
-    assert f == {"dim": 3, "bars": 1, "shells": 0, "membrane": None, "bending": None, "beams": 1}
+    assert f == {"dim": 3, "bars": 1, "membrane": None, "bending": None, "beams": 1}
     assert s.beam_length == pytest.approx([100.0])
     s.fix([2], "rx")
     with pytest.raises(FemurbookError, match=r"^node 2 carries no rotations \(only bars meet there\), so its DOF 'rx'"
@@ -401,20 +401,18 @@ def test_element_input_refusals():
                                              r"tetrahedra, not 4-node ones$"):
         s10.add_solids([[0, 1, 2, 3]], 1000.0)
     f = s10.formulation()
-    assert f["solids"] == 1 and f["solid_nodes"] == 10 and len(f["solids_sha256"]) == 64
+    assert f == {"dim": 3, "membrane": None, "bending": None, "solids": 1, "solid_nodes": 10}
 
 
-def test_solid_fingerprint_by_hand():
-    import hashlib
+def test_solid_blocks_and_formulation():
+    """A solid block holds its connectivity, E and ν; the formulation counts it and its nodes."""
     X = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
     s = Structure(X)
     s.add_solids([[0, 1, 2, 3]], 1000.0, nu=0.3)
-    h = hashlib.sha256()
-    h.update(np.array([[0, 1, 2, 3]], dtype=np.int64).tobytes())
-    h.update(np.array([1000.0]).tobytes())
-    h.update(np.array([0.3]).tobytes())
-    assert s.formulation() == {"dim": 3, "bars": 0, "shells": 0, "membrane": None, "bending": None,
-                               "solids": 1, "solid_nodes": 4, "solids_sha256": h.hexdigest()}
+    b = s.blocks["solids"]
+    np.testing.assert_array_equal(b.conn, [[0, 1, 2, 3]])
+    assert b.values["E"].tolist() == [1000.0] and b.values["nu"].tolist() == [0.3]
+    assert s.formulation() == {"dim": 3, "membrane": None, "bending": None, "solids": 1, "solid_nodes": 4}
 
 
 def test_solid_tet_uniaxial_by_hand():

@@ -99,11 +99,11 @@ def _beam_tripod():
 
 
 def test_trabecular_kind_and_lengths():
-    from femurbook.method.record import _set_radius, bar_lengths, trabeculae
+    from femurbook.method.record import _set_radius, trabecular_lengths, trabeculae
 
     bars, beams = tripod(), _beam_tripod()
     assert trabeculae(bars) == "bars" and trabeculae(beams) == "beams"
-    np.testing.assert_allclose(bar_lengths(bars), np.full(3, 40 * np.sqrt(2)), rtol=1e-14)
+    np.testing.assert_allclose(trabecular_lengths(bars), np.full(3, 40 * np.sqrt(2)), rtol=1e-14)
     both = tripod()
     both.add_beams(np.array([[1, 2]]), radius=0.1)
     with pytest.raises(FemurbookError, match="^adapt re-sizes one trabecular element kind: this structure has both"):
@@ -111,7 +111,7 @@ def test_trabecular_kind_and_lengths():
     # beams only: the beam lengths (a beam from the apex to one foot and one between two feet)
     s = Structure(tripod().nodes)
     s.add_beams(np.array([[0, 1], [1, 2]]), radius=0.1)
-    np.testing.assert_allclose(bar_lengths(s), [40 * np.sqrt(2), 40 * np.sqrt(3)], rtol=1e-14)
+    np.testing.assert_allclose(trabecular_lengths(s), [40 * np.sqrt(2), 40 * np.sqrt(3)], rtol=1e-14)
     _set_radius(s, "beams", np.array([0.5, 0.25]))
     np.testing.assert_array_equal(s.beam_radius, [0.5, 0.25])
     _set_radius(bars, "bars", np.array([0.5, 0.25, 2.0]))

@@ -130,11 +130,81 @@ def test_remove_other(tmp_path):
 
 
 # ------------------------------------------------------------------ the run's fingerprint, spelled out
-def fingerprint_by_hand(parts, beams, params, formulation):
-    """The recipe of a checkpoint's fingerprint, written out: SHA-256 over, for each array in turn,
-    its shape and dtype as text and its bytes; then, with beams, b"beams", shape and bytes of the
-    beams, their E and nu; then the parameters (without max_iterations) and the formulation as
-    JSON with sorted keys. A checkpoint resumes only under the same recipe."""
+def named_by_hand(pairs):
+    """The recipe of a run's fingerprint, written out: SHA-256 over, for each named array in
+    turn, "name|dtype|shape|" and its bytes."""
+    h = hashlib.sha256()
+    for name, a in pairs:
+        a = np.ascontiguousarray(a)
+        h.update(f"{name}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _text(d):
+    return np.frombuffer(json.dumps(d, sort_keys=True).encode(), dtype=np.uint8)
+
+
+def test_model_fingerprint_by_hand():
+    """Nodes, supports, loads, each block present (connectivity, then its values without the size of
+    a kind the run re-sizes), the formulation, the parameters without max_iterations, the start
+    sections; with several load cases, the cases, the stimulus and the cycles."""
+    from femurbook.fe.structure import Structure
+    from femurbook.method.checkpoint import model_fingerprint
+    from femurbook.method.mechanostat import AdaptationParameters
+
+    s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10, 0], [0.0, 0, 10]]))
+    s.add_bars([[0, 1], [1, 2], [2, 3]], 1.5, E=18000.0)
+    s.add_shells([[0, 1, 2]], 1.0, E=17000.0, nu=0.3)
+    s.fix([0], "all")
+    s.add_load([3], [0.0, 0.0, -100.0])
+    p = AdaptationParameters()
+    d = {k: v for k, v in p.to_dict().items() if k != "max_iterations"}
+    b0, s0 = np.array([3, 4, 5], np.int16), np.array([2], np.int16)
+    head = [("nodes", s.nodes), ("supports", s.supports), ("loads", s.loads)]
+    blocks = [("bars/conn", s.bars), ("bars/E", s.bar_E), ("shells/conn", s.shells), ("shells/E", s.shell_E),
+              ("shells/nu", s.shell_nu)]
+    form = {"dim": 3, "membrane": "opt", "bending": "dkt", "bars": 3, "shells": 1}
+    tail = [("formulation", _text(form)), ("parameters", _text(d)), ("bar_sections0", b0), ("shell_sections0", s0)]
+    fp = model_fingerprint(s, p, b0, s0)
+    assert fp == named_by_hand(head + blocks + tail)
+    assert model_fingerprint(s, p.replace(max_iterations=10 ** 6), b0, s0) == fp  # a stopped run resumes higher
+    s.set_bar_area(9.0)  # the start sections size the bars, not the structure's own areas
+    assert model_fingerprint(s, p, b0, s0) == fp
+    cases = np.zeros((2, 4, 6))
+    cases[1, 3, 2] = -50.0
+    fpc = model_fingerprint(s, p, b0, s0, cases, "daily", [10, 20])
+    tc = [("cases", cases), ("stimulus", np.frombuffer(json.dumps(["daily", [10.0, 20.0]]).encode(), np.uint8))]
+    assert fpc == named_by_hand(head + blocks + tail + tc)
+    # beams as trabeculae: their block, without the radius the start sections give
+    sb = Structure(s.nodes)
+    sb.add_beams([[0, 1], [1, 3]], radius=0.2, E=15000.0, nu=0.25)
+    sb.add_shells([[0, 1, 2]], 1.0)
+    headb = [("nodes", sb.nodes), ("supports", sb.supports), ("loads", sb.loads)]
+    blocksb = [("shells/conn", sb.shells), ("shells/E", sb.shell_E), ("shells/nu", sb.shell_nu),
+               ("beams/conn", sb.beams), ("beams/E", sb.beam_E), ("beams/nu", sb.beam_nu)]
+    formb = {"dim": 3, "membrane": "opt", "bending": "dkt", "shells": 1, "beams": 2}
+    tailb = [("formulation", _text(formb)), ("parameters", _text(d)), ("bar_sections0", b0[:2]),
+             ("shell_sections0", s0)]
+    assert model_fingerprint(sb, p, b0[:2], s0) == named_by_hand(headb + blocksb + tailb)
+    # a solid is not re-sized: its E enters with its ν
+    ss = Structure(s.nodes)
+    ss.add_solids([[0, 1, 2, 3]], 1000.0, nu=0.3)
+    ss.add_bars([[0, 1]], 1.0)
+    heads = [("nodes", ss.nodes), ("supports", ss.supports), ("loads", ss.loads)]
+    blockss = [("bars/conn", ss.bars), ("bars/E", ss.bar_E), ("solids/conn", ss.solids), ("solids/E", ss.solid_E),
+               ("solids/nu", ss.solid_nu)]
+    forms = {"dim": 3, "membrane": None, "bending": None, "bars": 1, "solids": 1, "solid_nodes": 4}
+    tails = [("formulation", _text(forms)), ("parameters", _text(d)), ("bar_sections0", b0[:1]),
+             ("shell_sections0", s0[:0])]
+    assert model_fingerprint(ss, p, b0[:1], s0[:0]) == named_by_hand(heads + blockss + tails)
+
+
+def format2_by_hand(parts, beams, params, formulation):
+    """The fingerprint of checkpoint formats 1 and 2, written out: SHA-256 over, for each array in
+    turn, its shape and dtype as text and its bytes; then, with beams, b"beams", shape and bytes of
+    the beams, their E and nu; then the parameters (without max_iterations) and the formulation as
+    JSON with sorted keys."""
     h = hashlib.sha256()
     for a in parts:
         a = np.ascontiguousarray(a)
@@ -149,9 +219,9 @@ def fingerprint_by_hand(parts, beams, params, formulation):
     return h.hexdigest()
 
 
-def test_model_fingerprint_by_hand():
+def test_fingerprint_format2_by_hand():
     from femurbook.fe.structure import Structure
-    from femurbook.method.checkpoint import model_fingerprint
+    from femurbook.method.checkpoint import fingerprint_format2
     from femurbook.method.mechanostat import AdaptationParameters
 
     s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10, 0], [0.0, 0, 10]]))
@@ -162,20 +232,28 @@ def test_model_fingerprint_by_hand():
     p = AdaptationParameters()
     b0, s0 = np.array([3, 4, 5], np.int16), np.array([2], np.int16)
     parts = (s.nodes, s.bars, s.shells, s.loads, s.supports, s.bar_E, s.shell_E, s.shell_nu, b0, s0)
-    fp = model_fingerprint(s, p, b0, s0)
-    assert fp == fingerprint_by_hand(parts, (), p.to_dict(), s.formulation())
-    # max_iterations is left out: a stopped run resumes with a higher limit
-    d = p.to_dict()
-    d["max_iterations"] = 10 ** 6
-    assert fp == fingerprint_by_hand(parts, (), d, s.formulation())
-    # beams as trabeculae add their own part
+    form = {"dim": 3, "bars": 3, "shells": 1, "membrane": "opt", "bending": "dkt"}
+    fp = fingerprint_format2(s, p, b0, s0)
+    assert fp == format2_by_hand(parts, (), p.to_dict(), form)
+    cases = np.zeros((2, 4, 6))
+    h = hashlib.sha256(fp.encode() + cases.tobytes() + str(cases.shape).encode())
+    h.update(json.dumps(["max", None]).encode())
+    assert fingerprint_format2(s, p, b0, s0, cases) == h.hexdigest()
     sb = Structure(s.nodes)
     sb.add_beams([[0, 1], [1, 3]], radius=0.2, E=15000.0, nu=0.25)
     sb.add_shells([[0, 1, 2]], 1.0)
     partsb = (sb.nodes, sb.bars, sb.shells, sb.loads, sb.supports, sb.bar_E, sb.shell_E, sb.shell_nu, b0[:2], s0)
-    fpb = model_fingerprint(sb, p, b0[:2], s0)
-    assert fpb == fingerprint_by_hand(partsb, (sb.beams, sb.beam_E, sb.beam_nu), p.to_dict(), sb.formulation())
-    assert fpb != fingerprint_by_hand(partsb, (), p.to_dict(), sb.formulation())
+    formb = {"dim": 3, "bars": 0, "shells": 1, "membrane": "opt", "bending": "dkt", "beams": 2}
+    assert fingerprint_format2(sb, p, b0[:2], s0) == format2_by_hand(partsb, (sb.beams, sb.beam_E, sb.beam_nu),
+                                                                     p.to_dict(), formb)
+    ss = Structure(s.nodes)
+    ss.add_solids([[0, 1, 2, 3]], 1000.0, nu=0.3)
+    hs = hashlib.sha256(np.array([[0, 1, 2, 3]], np.int64).tobytes() + np.array([1000.0]).tobytes()
+                        + np.array([0.3]).tobytes())
+    forms = {"dim": 3, "bars": 0, "shells": 0, "membrane": None, "bending": None, "solids": 1, "solid_nodes": 4,
+             "solids_sha256": hs.hexdigest()}
+    partss = (ss.nodes, ss.bars, ss.shells, ss.loads, ss.supports, ss.bar_E, ss.shell_E, ss.shell_nu, b0[:0], s0[:0])
+    assert fingerprint_format2(ss, p, b0[:0], s0[:0]) == format2_by_hand(partss, (), p.to_dict(), forms)
 
 
 # ------------------------------------------------------------------ a checkpoint written and read back

@@ -16,9 +16,20 @@ assembler, vectorised over its elements:
 
 ``size`` is the one array the adaptation changes: bar area (mm²), shell thickness (mm),
 beam radius (mm); a solid's is its Young's modulus (MPa), which the adaptation leaves alone.
-A new kind implements these and needs no change in the assembler.
+
+Each set class also describes its kind's *block*, what a :class:`~femurbook.fe.structure.Structure`
+stores for it (:class:`Block`: connectivity and one array per value) and what a
+:class:`~femurbook.fe.result.Result` gets back: ``kind`` (the block's name, "bars"),
+``element`` (one of them, "bar"), ``values`` (the per-element arrays, the size first),
+``results`` (the recovered fields and the shape of one element's entry; ``strain`` is the
+kind's stimulus) and ``adapted`` (the mechanostat re-sizes it). :data:`KINDS` is the one
+registry, in assembly order. A new kind implements these and is registered there; the
+assembler, ``Structure``, ``Result`` and a run's fingerprint then need no change.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -28,10 +39,32 @@ from . import shells as _shells
 from . import solids as _solids
 
 
+@dataclass
+class Block:
+    """The elements of one kind in a structure: ``conn`` (ne, nodes per element) and
+    ``values``, one (ne,) array per name of its kind's ``values`` (sizes in mm or mm²,
+    moduli in MPa)."""
+
+    conn: np.ndarray
+    values: dict
+
+    def __len__(self) -> int:
+        return len(self.conn)
+
+
 class ElementSet:
     """The interface (see the module docstring); subclasses fill it for one kind."""
 
     kind = "?"
+    element = "?"
+    #: per-element arrays of the kind's block, the size (what ``set_size`` changes) first
+    values: tuple = ()
+    #: nodes per element (the first is the default of an empty block)
+    nodes_per_element: tuple = (2,)
+    #: recovered fields: name -> shape of one element's entry (a dict: one array per key)
+    results: dict = {}
+    #: the mechanostat re-sizes this kind (the trabecular bars or beams, the cortical shells)
+    adapted = False
     rotational = False
     linear = True
     #: rotations at its nodes always get stiffness, however small the size (beams: 4EI/L, GJ/L > 0)
@@ -75,21 +108,40 @@ class ElementSet:
         return np.einsum("eij,ej->ei", self.matrices(size, which), u_e)
 
     def recover(self, size, u_e: np.ndarray) -> dict:
-        """The :class:`~femurbook.fe.result.Result` fields of this kind (strains, forces)."""
+        """This kind's recovered fields (its ``results``: strains, forces) at these sizes."""
         raise NotImplementedError
 
-    #: the Result field that must be finite after recovery (the kind's stimulus)
-    stimulus = "?"
+    @classmethod
+    def from_block(cls, nodes: np.ndarray, block: Block, structure):
+        """The set of ``block``'s elements on ``nodes`` (``structure`` for shared settings)."""
+        raise NotImplementedError
+
+    @classmethod
+    def empty_block(cls) -> Block:
+        """A block with no elements."""
+        return Block(np.zeros((0, cls.nodes_per_element[0]), dtype=np.int64),
+                     {name: np.zeros(0) for name in cls.values})
+
+    @classmethod
+    def empty_results(cls) -> dict:
+        """The recovered fields of no elements, with their shapes."""
+        return {name: ({k: np.zeros((0, *v)) for k, v in shape.items()} if isinstance(shape, dict)
+                       else np.zeros((0, *shape))) for name, shape in cls.results.items()}
 
 
 class BarSet(ElementSet):
     """Two-node bars (:mod:`femurbook.fe.bars`), axial stiffness E·A/L; size: area, mm²."""
 
-    kind, stimulus = "bars", "bar_strain"
+    kind, element, values, adapted = "bars", "bar", ("area", "E"), True
+    results = {"strain": (), "force": ()}
 
     def __init__(self, nodes, conn, E):
         self.conn, self.E = conn, E
         self.length, self.direction = _bars.bar_geometry(nodes, conn)
+
+    @classmethod
+    def from_block(cls, nodes, block, structure):
+        return cls(nodes, block.conn, block.values["E"])
 
     def _unit(self, which=None):
         """Unit matrices (ne, 2d, 2d), built when needed and not kept (element by element, so
@@ -115,7 +167,7 @@ class BarSet(ElementSet):
     def recover(self, area, u_e):
         d = u_e.shape[1] // 2
         strain = _bars.bar_strains(self.length, self.direction, u_e[:, :d], u_e[:, d:])
-        return {"bar_strain": strain, "bar_force": self.E * area * strain}
+        return {"strain": strain, "force": self.E * area * strain}
 
 
 class ShellSet(ElementSet):
@@ -126,7 +178,14 @@ class ShellSet(ElementSet):
     bending part is computed at the current thickness, rebuilt when the thickness changes.
     """
 
-    kind, stimulus, rotational = "shells", "shell_strain", True
+    kind, element, values, rotational, adapted = "shells", "shell", ("thickness", "E", "nu"), True, True
+    nodes_per_element = (3,)
+    results = {"strain": (), "membrane_strain": (3, 3), "surface_strain": {"top": (3,), "bottom": (3,)}}
+
+    @classmethod
+    def from_block(cls, nodes, block, structure):
+        v = block.values
+        return cls(nodes, block.conn, v["E"], v["nu"], v["thickness"], structure.membrane, structure.bending)
 
     def __init__(self, nodes, conn, E, nu, thickness, membrane: str, bending: str):
         self.conn, self.E, self.nu = conn, E, nu
@@ -181,8 +240,8 @@ class ShellSet(ElementSet):
             self._recovery = _shells.recovery_geometry(self.xyz, self.membrane, self.bending.name)
         rec = _shells.surface_strains(self.xyz, thickness, u_e, self.membrane, bending=self.bending.name, nu=self.nu,
                                       geometry=self._recovery)
-        return {"shell_strain": rec["max_abs_principal"], "shell_membrane_strain": rec["membrane"],
-                "shell_surface_strain": {"top": rec["top"], "bottom": rec["bottom"]}}
+        return {"strain": rec["max_abs_principal"], "membrane_strain": rec["membrane"],
+                "surface_strain": {"top": rec["top"], "bottom": rec["bottom"]}}
 
 
 class BeamSet(ElementSet):
@@ -192,12 +251,17 @@ class BeamSet(ElementSet):
     The unit matrices (2 × 144 values a beam) are built when needed and not kept.
     """
 
-    kind, stimulus, rotational = "beams", "beam_strain", True
+    kind, element, values, rotational, adapted = "beams", "beam", ("radius", "E", "nu"), True, True
     stiffens_rotations = sparse_terms = True
+    results = {"strain": (), "axial_strain": (), "bending_strain": (2,), "force": ()}
 
     def __init__(self, nodes, conn, E, nu):
         self.conn, self.E, self.nu = conn, E, nu
         self.length, self.frames = _beams.beam_geometry(nodes, conn)
+
+    @classmethod
+    def from_block(cls, nodes, block, structure):
+        return cls(nodes, block.conn, block.values["E"], block.values["nu"])
 
     def unit_terms(self):
         return list(_beams.unit_matrices(self.length, self.frames, self.nu))
@@ -214,8 +278,8 @@ class BeamSet(ElementSet):
 
     def recover(self, radius, u_e):
         rec = _beams.surface_strains(self.length, self.frames, radius, u_e)
-        return dict(beam_strain=rec["surface"], beam_axial_strain=rec["axial"], beam_bending_strain=rec["bending"],
-                    beam_force=self.E * _beams.circle_section(radius)["A"] * rec["axial"])
+        return dict(strain=rec["surface"], axial_strain=rec["axial"], bending_strain=rec["bending"],
+                    force=self.E * _beams.circle_section(radius)["A"] * rec["axial"])
 
 
 class SolidSet(ElementSet):
@@ -226,11 +290,16 @@ class SolidSet(ElementSet):
     ``which`` equal the full set's rows bit for bit).
     """
 
-    kind, stimulus = "solids", "solid_strain"
+    kind, element, values, nodes_per_element = "solids", "solid", ("E", "nu"), (4, 10)
+    results = {"strain": (6,), "stress": (6,), "von_mises": ()}
 
     def __init__(self, nodes, conn, nu):
         self.conn, self.nu = conn, nu
         self.xyz = nodes[conn]
+
+    @classmethod
+    def from_block(cls, nodes, block, structure):
+        return cls(nodes, block.conn, block.values["nu"])
 
     def _unit(self, which=None):
         if which is None:
@@ -252,4 +321,9 @@ class SolidSet(ElementSet):
         return E[which][:, None, None] * self._unit(which)
 
     def recover(self, E, u_e):
-        return _solids.recover(self.xyz, E, self.nu, u_e)
+        rec = _solids.recover(self.xyz, E, self.nu, u_e)
+        return {"strain": rec["solid_strain"], "stress": rec["solid_stress"], "von_mises": rec["solid_von_mises"]}
+
+
+#: the element kinds, in assembly order: block name -> its set class (read-only)
+KINDS = MappingProxyType({cls.kind: cls for cls in (BarSet, ShellSet, BeamSet, SolidSet)})

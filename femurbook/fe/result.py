@@ -4,12 +4,13 @@ Units: mm, N, MPa, rad; strains are dimensionless (not microstrain).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..errors import FemurbookError
 from . import assembly as _assembly
+from .elements import KINDS
 
 
 @dataclass
@@ -18,13 +19,6 @@ class Result:
 
     displacement : (n, d) mm (d = 3, or 2 for a plane structure)
     rotation : (n, 3) rad, zero at bar-only nodes
-    bar_strain : (m,) axial strain, extension positive
-    bar_force : (m,) axial force, N, tension positive
-    shell_strain : (k,) largest |in-plane principal strain| over top and bottom surfaces
-    shell_membrane_strain : (k, 3, 3) mid-surface membrane strain tensor at the centroid, global axes
-    shell_surface_strain : dict with "top" and "bottom" (k, 3) [exx, eyy, gxy] at the centroid, in
-        each triangle's own axes (x along edge 1→2, z its normal; they differ from triangle to
-        triangle: ``femurbook.fe.shells.strain_tensor`` turns them into global tensors)
     reactions : (n, 6) N and N·mm: forces and moments the supports exert on the structure
     residual : relative residual ‖K u − f‖ / ‖f‖ of the solve
     residual_bound : what the solve promises for it: max(REFINE_TOL, round-off floor / ‖f‖)
@@ -35,6 +29,17 @@ class Result:
         refinement), "recovery" (reactions and strains); and inside those "pattern" (the DOF map
         and K's pattern, 0 once built), "analysis" (the symbolic analysis, 0 once done) and
         "numeric_factor" (the numeric factorisation alone, with its value gather and pivot read)
+    blocks : {kind: {field: array}} for every kind of :data:`~femurbook.fe.elements.KINDS`
+        (empty arrays for a kind the structure does not have); ``strain`` is each kind's
+        stimulus. Every field is also the attribute ``<element>_<field>``:
+
+    bar_strain : (m,) axial strain, extension positive
+    bar_force : (m,) axial force, N, tension positive
+    shell_strain : (k,) largest |in-plane principal strain| over top and bottom surfaces
+    shell_membrane_strain : (k, 3, 3) mid-surface membrane strain tensor at the centroid, global axes
+    shell_surface_strain : dict with "top" and "bottom" (k, 3) [exx, eyy, gxy] at the centroid, in
+        each triangle's own axes (x along edge 1→2, z its normal; they differ from triangle to
+        triangle: ``femurbook.fe.shells.strain_tensor`` turns them into global tensors)
     beam_strain : (mb,) largest surface strain of each beam over both ends, |ε_axial| + r·|κ|,
         signed as its axial strain (the beams' stimulus, :func:`femurbook.fe.beams.surface_strains`)
     beam_axial_strain : (mb,) axial strain of each beam, extension positive
@@ -48,28 +53,28 @@ class Result:
 
     displacement: np.ndarray
     rotation: np.ndarray
-    bar_strain: np.ndarray
-    bar_force: np.ndarray
-    shell_strain: np.ndarray
-    shell_membrane_strain: np.ndarray
-    shell_surface_strain: dict
     reactions: np.ndarray
     residual: float
     timings: dict = field(default_factory=dict)
     residual_bound: float = float("nan")
-    beam_strain: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    beam_axial_strain: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    beam_bending_strain: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    beam_force: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    solid_strain: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    solid_stress: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    solid_von_mises: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    blocks: dict = field(default_factory=lambda: {name: cls.empty_results() for name, cls in KINDS.items()})
+
+    def with_strains(self, strains: dict) -> "Result":
+        """A copy whose kinds in ``strains`` ({kind: array}) have that ``strain`` instead (their
+        other fields kept): how several load cases' stimuli become one result."""
+        blocks = {kind: dict(fields, **({"strain": strains[kind]} if kind in strains else {}))
+                  for kind, fields in self.blocks.items()}
+        return replace(self, blocks=blocks)
 
 
-#: the Result fields of an element kind the structure does not have
-_EMPTY = dict(bar_strain=lambda: np.zeros(0), bar_force=lambda: np.zeros(0), shell_strain=lambda: np.zeros(0),
-              shell_membrane_strain=lambda: np.zeros((0, 3, 3)),
-              shell_surface_strain=lambda: {"top": np.zeros((0, 3)), "bottom": np.zeros((0, 3))})
+def _field(kind: str, name: str) -> property:
+    return property(lambda r: r.blocks[kind][name], doc=f"{name.replace('_', ' ')} of the {kind} (see Result)")
+
+
+for _kind, _cls in KINDS.items():  # the attributes bar_strain, bar_force, shell_strain, ...
+    for _name in _cls.results:
+        setattr(Result, f"{_cls.element}_{_name}", _field(_kind, _name))
+del _kind, _cls, _name
 
 
 def overflow_message(fmax: float) -> str:
@@ -92,11 +97,11 @@ def recover(asm, sizes: list, dim: int, f: np.ndarray, u_free: np.ndarray, resid
     reactions = np.zeros((n, 6))
     reactions[has] = react_full[asm.dof[has]]
 
-    fields = {k: make() for k, make in _EMPTY.items()}
+    blocks = {name: cls.empty_results() for name, cls in KINDS.items()}
     for s, size, edof in zip(asm.sets, sizes, asm.edofs):
         rec = s.recover(size, u_full[edof])
-        if not np.all(np.isfinite(rec[s.stimulus])):
+        if not np.all(np.isfinite(rec["strain"])):  # the kind's stimulus
             raise FemurbookError(overflow_message(float(np.abs(f).max()) if f.size else 0.0))
-        fields.update(rec)
+        blocks[s.kind] = rec
     return Result(displacement=node_u[:, :dim].copy(), rotation=node_u[:, 3:].copy(), reactions=reactions,
-                  residual=residual, residual_bound=residual_bound, **fields)
+                  residual=residual, residual_bound=residual_bound, blocks=blocks)

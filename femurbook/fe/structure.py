@@ -9,6 +9,10 @@ element set (:mod:`~femurbook.fe.elements`), the DOF map and fixed-pattern assem
 :mod:`~femurbook.fe.result`, and the factorisation in the structure's own
 :class:`~femurbook.fe.solve.Solver`, which keeps its symbolic analysis between solves.
 
+Each element kind is a block of the structure (``blocks``, through the one registry
+:data:`~femurbook.fe.elements.KINDS`): its connectivity and per-element arrays, also the
+attributes ``bars``, ``bar_area``, ``bar_E``, ``shells``, ``shell_thickness`` and so on.
+
 Nodes touched by a shell or a beam carry six DOFs (ux uy uz rx ry rz, shared where they
 meet); nodes of bars or solids only carry three (two in a plane structure). The sparsity
 pattern is built once; ``set_bar_area``, ``set_shell_thickness`` and ``set_beam_radius`` only
@@ -17,7 +21,6 @@ E·A·K_a + E·I·K_f, a solid's E·K_unit).
 """
 from __future__ import annotations
 
-import hashlib
 import time
 
 import numpy as np
@@ -28,7 +31,7 @@ from . import assembly as _assembly
 from . import checks
 from .assembly import DOF_NAMES  # noqa: F401 (public here)
 from .checks import MAX_COORDINATE  # noqa: F401 (public here)
-from .elements import BarSet, BeamSet, ShellSet, SolidSet
+from .elements import KINDS, Block
 from .factor import REFINE_TOL, SingularMatrixError, diagonal, residual_floor
 from .geometry import bar_vectors, triangle_areas
 from .material import E_BONE, NU_BONE
@@ -47,8 +50,10 @@ MAX_LOAD = 1e15
 #: a displacement beyond this many times the structure's size is no answer of a linear
 #: (small-displacement) solve: the sizes, moduli or loads are outside any physical range
 MAX_DISPLACEMENT_RATIO = 1e6
-#: the attribute holding each element kind's size (what the adaptation changes)
-SIZE_OF = {"bars": "bar_area", "shells": "shell_thickness", "beams": "beam_radius", "solids": "solid_E"}
+#: units of the block values a too-large displacement names (Poisson's ratios are left out)
+UNITS = {"area": "mm²", "thickness": "mm", "radius": "mm", "E": "MPa"}
+#: the attribute holding each element kind's size (what ``set_size`` changes)
+SIZE_OF = {name: f"{cls.element}_{cls.values[0]}" for name, cls in KINDS.items()}
 
 
 def node_scale(asm: _assembly.Assembly, diag: np.ndarray) -> np.ndarray:
@@ -87,22 +92,10 @@ class Structure:
         self.nodes = X
         self.dim = X.shape[1]
         n = len(X)
-        self.bars = np.zeros((0, 2), dtype=np.int64)
-        self.bar_area = np.zeros(0)
-        self.bar_E = np.zeros(0)
-        self.shells = np.zeros((0, 3), dtype=np.int64)
-        self.shell_thickness = np.zeros(0)
-        self.shell_E = np.zeros(0)
-        self.shell_nu = np.zeros(0)
+        #: kind -> :class:`~femurbook.fe.elements.Block`, every kind of the registry (empty ones too)
+        self.blocks = {name: cls.empty_block() for name, cls in KINDS.items()}
         self.membrane = None
         self.bending = None
-        self.beams = np.zeros((0, 2), dtype=np.int64)
-        self.beam_radius = np.zeros(0)
-        self.beam_E = np.zeros(0)
-        self.beam_nu = np.zeros(0)
-        self.solids = np.zeros((0, 4), dtype=np.int64)
-        self.solid_E = np.zeros(0)
-        self.solid_nu = np.zeros(0)
         self._fixed = np.zeros((n, 6), dtype=bool)
         self._fixed_explicit_rotation = np.zeros((n, 3), dtype=bool)
         self._load = np.zeros((n, 6))
@@ -130,17 +123,20 @@ class Structure:
         return self._fixed.copy()
 
     def formulation(self) -> dict:
-        """The element kinds and formulations in this structure (what, besides sizes, shapes K)."""
-        out = {"dim": self.dim, "bars": len(self.bars), "shells": len(self.shells),
-               "membrane": self.membrane, "bending": self.bending}
-        if len(self.beams):  # only when present: a bar and shell structure's description names no beams
-            out["beams"] = len(self.beams)
-        if len(self.solids):  # their connectivity and material too: a run's fingerprint tells stems apart
-            h = hashlib.sha256()
-            for a in (self.solids, self.solid_E, self.solid_nu):
-                h.update(np.ascontiguousarray(a).tobytes())
-            out.update(solids=len(self.solids), solid_nodes=self.solids.shape[1], solids_sha256=h.hexdigest())
+        """The dimension, the number of elements of each kind present and the shells'
+        formulation: what, besides the blocks' arrays, shapes K."""
+        out = {"dim": self.dim, "membrane": self.membrane, "bending": self.bending}
+        out.update({name: len(b) for name, b in self.blocks.items() if len(b)})
+        if len(self.solids):
+            out["solid_nodes"] = self.solids.shape[1]
         return out
+
+    def _append(self, kind: str, conn: np.ndarray, **values) -> None:
+        """Add checked elements and their per-element arrays to ``kind``'s block."""
+        block = self.blocks[kind]
+        self.blocks[kind] = Block(np.vstack([block.conn.reshape(-1, conn.shape[1]), conn]),
+                                  {k: np.concatenate([block.values[k], values[k]]) for k in KINDS[kind].values})
+        self._assembly = None
 
     def add_bars(self, conn, area, E: float = E_BONE) -> None:
         """Add two-node bars; ``area`` in mm² (scalar or (m,)), ``E`` in MPa (scalar or (m,))."""
@@ -149,12 +145,9 @@ class Structure:
         A = checks.positive_finite("bar area", area, m)
         Ev = checks.positive_finite("Young's modulus E of the bars", E, m)
         checks.two_node_lengths(self.nodes, c, "bar")
-        allc = np.vstack([self.bars, c])
-        checks.no_duplicates(allc, "bar", " (merge duplicates, e.g. with femurbook.method.network.unique_bars)")
-        self.bars = allc
-        self.bar_area = np.concatenate([self.bar_area, A])
-        self.bar_E = np.concatenate([self.bar_E, Ev])
-        self._assembly = None
+        checks.no_duplicates(np.vstack([self.bars, c]), "bar",
+                             " (merge duplicates, e.g. with femurbook.method.network.unique_bars)")
+        self._append("bars", c, area=A, E=Ev)
 
     def add_shells(
         self, conn, thickness, E: float = E_BONE, nu: float = NU_BONE, membrane: str = "opt", bending: str = "dkt"
@@ -183,15 +176,10 @@ class Structure:
         Ev = checks.positive_finite("Young's modulus E of the shells", E, k)
         nuv = checks.shell_poisson(nu, k)
         checks.triangles(self.nodes, c)
-        allc = np.vstack([self.shells, c])
-        checks.no_duplicates(allc, "shell", " (a triangle given twice would count its cortex twice)")
-        self.shells = allc
-        self.shell_thickness = np.concatenate([self.shell_thickness, t])
-        self.shell_E = np.concatenate([self.shell_E, Ev])
-        self.shell_nu = np.concatenate([self.shell_nu, nuv])
+        checks.no_duplicates(np.vstack([self.shells, c]), "shell", " (a triangle given twice would count its cortex twice)")
+        self._append("shells", c, thickness=t, E=Ev, nu=nuv)
         self.membrane = membrane
         self.bending = bending
-        self._assembly = None
 
     def add_beams(self, conn, radius=None, E: float = E_BONE, nu: float = NU_BONE, *, area=None) -> None:
         """Add two-node Euler–Bernoulli beams of circular section (:mod:`femurbook.fe.beams`).
@@ -215,11 +203,7 @@ class Structure:
             raise FemurbookError(f"Poisson's ratio nu of the beams must be a scalar or {m} values in (-1, 0.5)")
         checks.two_node_lengths(self.nodes, c, "beam")
         checks.no_duplicates(np.vstack([self.beams, c]), "beam")
-        self.beams = np.vstack([self.beams, c])
-        self.beam_radius = np.concatenate([self.beam_radius, r])
-        self.beam_E = np.concatenate([self.beam_E, Ev])
-        self.beam_nu = np.concatenate([self.beam_nu, nuv])
-        self._assembly = None
+        self._append("beams", c, radius=r, E=Ev, nu=nuv)
 
     def add_solids(self, conn, E, nu: float = 0.3) -> None:
         """Add linear elastic tetrahedra (:mod:`femurbook.fe.solids`): ``conn`` (m, 4) or (m, 10)
@@ -241,16 +225,22 @@ class Structure:
         if nuv.shape != (m,) or not np.all(np.isfinite(nuv) & (nuv > -1.0) & (nuv < 0.5)):
             raise FemurbookError(f"Poisson's ratio nu of the solids must be a scalar or {m} values in (-1, 0.5)")
         check_tets(self.nodes, c)
-        allc = np.vstack([self.solids.reshape(-1, width), c])
-        checks.no_duplicates(allc, "solid")
-        self.solids = allc
-        self.solid_E = np.concatenate([self.solid_E, Ev])
-        self.solid_nu = np.concatenate([self.solid_nu, nuv])
-        self._assembly = None
+        checks.no_duplicates(np.vstack([self.solids.reshape(-1, width), c]), "solid")
+        self._append("solids", c, E=Ev, nu=nuv)
+
+    def set_size(self, kind: str, size) -> None:
+        """Re-size every element of ``kind`` (its block's first value: bar area mm², shell
+        thickness mm, beam radius mm, solid E MPa; scalar or one per element); connectivity and
+        K's pattern are kept."""
+        cls = KINDS.get(kind) if isinstance(kind, str) else None
+        if cls is None:
+            raise FemurbookError(f"no element kind {checks._short(kind)}; the kinds are {', '.join(KINDS)}")
+        block = self.blocks[kind]
+        block.values[cls.values[0]] = checks.positive_finite(f"{cls.element} {cls.values[0]}", size, len(block))
 
     def set_beam_radius(self, radius) -> None:
         """Re-size every beam (radius in mm, scalar or (m,)): A and I follow; connectivity and pattern kept."""
-        self.beam_radius = checks.positive_finite("beam radius", radius, len(self.beams))
+        self.set_size("beams", radius)
 
     def fix(self, node_ids, dofs="all") -> None:
         """Fix DOFs (zero displacement/rotation) at nodes: "all" or e.g. "x y z", "z rx ry"."""
@@ -286,26 +276,17 @@ class Structure:
 
     def set_bar_area(self, area) -> None:
         """Re-size every bar (mm², scalar or (m,)); connectivity and pattern are kept."""
-        self.bar_area = checks.positive_finite("bar area", area, len(self.bars))
+        self.set_size("bars", area)
 
     def set_shell_thickness(self, thickness) -> None:
         """Re-size every shell (mm, scalar or (k,)); connectivity and pattern are kept."""
-        self.shell_thickness = checks.positive_finite("shell thickness", thickness, len(self.shells))
+        self.set_size("shells", thickness)
 
     # --------------------------------------------------------------- assembly
     def _element_sets(self) -> list:
-        """This structure's element sets, in assembly order (bars, shells, beams, solids)."""
-        sets = []
-        if len(self.bars):
-            sets.append(BarSet(self.nodes, self.bars, self.bar_E))
-        if len(self.shells):
-            sets.append(ShellSet(self.nodes, self.shells, self.shell_E, self.shell_nu, self.shell_thickness,
-                                 self.membrane, self.bending))
-        if len(self.beams):
-            sets.append(BeamSet(self.nodes, self.beams, self.beam_E, self.beam_nu))
-        if len(self.solids):
-            sets.append(SolidSet(self.nodes, self.solids, self.solid_nu))
-        return sets
+        """This structure's element sets, in the registry's order (bars, shells, beams, solids)."""
+        return [cls.from_block(self.nodes, self.blocks[name], self) for name, cls in KINDS.items()
+                if len(self.blocks[name])]
 
     def _assembly_data(self) -> _assembly.Assembly:
         if self._assembly is None:
@@ -314,7 +295,7 @@ class Structure:
         return self._assembly
 
     def _sizes(self, asm: _assembly.Assembly) -> list:
-        return [getattr(self, SIZE_OF[s.kind]) for s in asm.sets]
+        return [self.blocks[s.kind].values[s.values[0]] for s in asm.sets]
 
     def stiffness(self) -> sp.csr_matrix:
         """Stiffness matrix of the free DOFs (supports removed), N/mm and N·mm/rad, CSR."""
@@ -444,10 +425,8 @@ class Structure:
         if not umax > MAX_DISPLACEMENT_RATIO * size:
             return
         node = int(np.argmax(np.abs(u).max(axis=1)))
-        parts = [f"{what} {arr.min():.3g} {unit}" for what, arr, unit in (
-            ("bar area", self.bar_area, "mm²"), ("beam radius", getattr(self, "beam_radius", np.zeros(0)), "mm"),
-            ("shell thickness", self.shell_thickness, "mm"), ("bar E", self.bar_E, "MPa"),
-            ("beam E", self.beam_E, "MPa"), ("shell E", self.shell_E, "MPa")) if len(arr)]
+        parts = [f"{cls.element} {name} {self.blocks[kind].values[name].min():.3g} {UNITS[name]}"
+                 for kind, cls in KINDS.items() if len(self.blocks[kind]) for name in cls.values if name in UNITS]
         raise FemurbookError(
             f"the solve gives a displacement of {umax:.3g} mm at node {node}, {umax / size:.2g} times the structure's "
             f"size of {size:.3g} mm: no small-displacement answer. The sizes or moduli are far too small, or the "
@@ -491,3 +470,29 @@ class Structure:
         has = asm.dof >= 0
         out[has] = asm.free_index[asm.dof[has]]
         return out
+
+
+def _block_property(kind: str, value: str | None) -> property:
+    """The attribute of ``kind``'s connectivity (``value`` None) or of one of its values."""
+    if value is None:
+        def get(self):
+            return self.blocks[kind].conn
+
+        def put(self, conn):
+            self.blocks[kind].conn = conn
+            self._assembly = None
+        return property(get, put, doc=f"(ne, nodes) node numbers of the {kind}")
+
+    def get_value(self):
+        return self.blocks[kind].values[value]
+
+    def put_value(self, array):
+        self.blocks[kind].values[value] = array
+    return property(get_value, put_value, doc=f"(ne,) {value} of the {kind}")
+
+
+for _kind, _cls in KINDS.items():  # bars, bar_area, bar_E, shells, shell_thickness, ...
+    setattr(Structure, _kind, _block_property(_kind, None))
+    for _value in _cls.values:
+        setattr(Structure, f"{_cls.element}_{_value}", _block_property(_kind, _value))
+del _kind, _cls, _value

@@ -22,7 +22,6 @@ landmarks to 1e-6: differences in the last bits of the arithmetic, which differ
 between CPUs and BLAS kernels, then no longer reach the mesh.
 """
 from __future__ import annotations
-import hashlib
 import json
 import sys
 from dataclasses import dataclass, field
@@ -39,6 +38,7 @@ from . import surface as _surface
 from .loads import FIX_DISTANCE, apply_loads, check_loads, fixed_nodes
 from ..errors import FemurbookError, GeometryError, ParameterError
 from ..fe.material import E_BONE, NU_BONE
+from ..hashing import named_arrays_sha256
 from ..io import atomic_write, clean_stale_temporaries
 from ..method import mechanostat
 from ..method.network import knn_bars
@@ -200,12 +200,7 @@ class DamagedFileError(FemurbookError):
 
 def content_hash(arrays: dict) -> str:
     """SHA-256 of named arrays (names, dtypes, shapes and bytes, in name order)."""
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        a = np.ascontiguousarray(arrays[k])
-        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
+    return named_arrays_sha256(sorted(arrays.items()))
 
 
 # --------------------------------------------------------------------------- building blocks

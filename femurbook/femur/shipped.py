@@ -13,13 +13,13 @@ surface or shape mode) runs the generator, which stays the way to rebuild them
 """
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import FemurbookError
+from ..hashing import named_arrays_sha256
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 MANIFEST = DATA / "models.json"
@@ -31,31 +31,16 @@ SHIPPED_EDGES = {"paper": 4.2, "quick": 9.0, "medium": 7.0, "coarse": 12.0}
 _ARRAYS = ("nodes", "tets", "shells", "bars", "bar_radius", "shell_thickness", "fixed", "load_nodes", "load_forces")
 
 
-def _canonical(a) -> bytes:
-    a = np.asarray(a)
-    if a.dtype.kind in "iub":
-        a = a.astype("<i8")
-    elif a.dtype.kind == "f":
-        a = a.astype("<f8")
-    else:
-        return repr(a.tolist()).encode()
-    return f"{a.dtype.str}{a.shape}".encode() + np.ascontiguousarray(a).tobytes()
-
-
 def model_hash(model) -> str:
     """SHA-256 (hex, 16 digits) of everything that defines a femur model: nodes, tets,
-    shells, bars, sizes, supports, loads, load groups, landmarks and material."""
-    h = hashlib.sha256()
-    for name in _ARRAYS:
-        h.update(name.encode())
-        h.update(_canonical(getattr(model, name)))
+    shells, bars, sizes, supports, loads, load groups, landmarks and material, each array
+    canonical (int64, float64), so the hash does not depend on how a file stored them."""
+    named = [(name, getattr(model, name)) for name in _ARRAYS]
     for group in ("load_groups", "landmarks"):
         d = getattr(model, group)
-        for k in sorted(d):
-            h.update(f"{group}/{k}".encode())
-            h.update(_canonical(d[k]))
-    h.update(_canonical(np.array([model.E, model.nu])))
-    return h.hexdigest()[:16]
+        named += [(f"{group}/{k}", d[k]) for k in sorted(d)]
+    named.append(("material", np.array([model.E, model.nu])))
+    return named_arrays_sha256(named, canonical=True)[:16]
 
 
 def manifest() -> dict:

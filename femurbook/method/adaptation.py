@@ -29,32 +29,31 @@ checkpoint took to write is not recorded (NaN in ``checkpoint_time_s``).
 """
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import CheckpointError, FemurbookError, ParameterError
 from ..fe.checks import positive_finite
-from .checkpoint import CHECKPOINT_FORMAT, _read_checkpoint, model_fingerprint, read_checkpoint
+from ..fe.elements import KINDS
+from .checkpoint import CHECKPOINT_FORMAT, _read_checkpoint, fingerprint_format2, model_fingerprint, read_checkpoint
 from .loop import State, iterate, next_sections, solve_cases, solve_loads
 from .mechanostat import PAPER, AdaptationParameters
 from .observers import Checkpointing, Progress, Timer
 from .record import (
-    HISTORY_COLUMNS, TIMING_COLUMNS, AdaptationResult, _make_result, bar_lengths, cortical_volume, history_csv,
-    shell_areas, trabeculae, trabecular_volume,
+    HISTORY_COLUMNS, TIMING_COLUMNS, AdaptationResult, _make_result, cortical_volume, history_csv,
+    shell_areas, trabecular_lengths, trabeculae, trabecular_volume,
 )
 from .states import StatesLog
 
 __all__ = ["adapt", "AdaptationResult", "CheckpointError", "CHECKPOINT_FORMAT", "HISTORY_COLUMNS", "TIMING_COLUMNS",
-           "bar_lengths", "cortical_volume", "history_csv", "model_fingerprint", "read_checkpoint", "shell_areas",
-           "trabeculae", "trabecular_volume"]
+           "cortical_volume", "history_csv", "model_fingerprint", "read_checkpoint", "shell_areas",
+           "trabecular_lengths", "trabeculae", "trabecular_volume"]
 
 
-def _resumed(checkpoint, fingerprint: str, params: AdaptationParameters, log):
+def _resumed(checkpoint, fingerprint: str, params: AdaptationParameters, log, fingerprint_before=None):
     """The state, states log and elapsed wall time (s) of the run checkpointed in ``checkpoint``."""
-    prev, prev_log = _read_checkpoint(checkpoint, fingerprint)
+    prev, prev_log = _read_checkpoint(checkpoint, fingerprint, fingerprint_before)
     rows = [prev.row(i) for i in range(len(prev.history["iteration"]))]
     state = State(list(prev.bar_sections), list(prev.shell_sections), rows, (prev.bar_strain, prev.shell_strain),
                   prev.converged)
@@ -95,29 +94,27 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     if not isinstance(params, AdaptationParameters):
         raise ParameterError("params must be an AdaptationParameters (e.g. femurbook.method.mechanostat.PAPER)")
     kind = trabeculae(structure)
-    m, k = len(structure.beams if kind == "beams" else structure.bars), len(structure.shells)
+    m, k = len(structure.blocks[kind]), len(structure.shells)
     if m == 0 and k == 0:
         raise FemurbookError("the structure has no bars, beams or shells to adapt")
-    what = "beam" if kind == "beams" else "bar"
+    what = KINDS[kind].element
     r0 = positive_finite(f"bar_radius (mm, a scalar or one per {what})",
                          params.initial_bar_radius if bar_radius is None else bar_radius, m)
     t0 = positive_finite("shell_thickness (mm, a scalar or one per shell)",
                          params.initial_shell_thickness if shell_thickness is None else shell_thickness, k)
     b0 = params.bar_radius.section_index(r0) if m else np.zeros(0, np.int16)
     s0 = params.shell_thickness.section_index(t0) if k else np.zeros(0, np.int16)
-    fp = model_fingerprint(structure, params, b0, s0)
     solve = solve_loads
     if cases is not None:  # the cases and their combination are part of what determines the run
         cases = np.asarray(cases, float)
-        h = hashlib.sha256(fp.encode() + np.ascontiguousarray(cases).tobytes() + str(cases.shape).encode())
-        h.update(json.dumps([stimulus, None if cycles is None else [float(c) for c in cycles]]).encode())
-        fp = h.hexdigest()
         solve = solve_cases(cases, stimulus, cycles)
+    fp = model_fingerprint(structure, params, b0, s0, cases, stimulus, cycles)
 
     state, elapsed = State([b0], [s0], [], (np.zeros(m), np.zeros(k))), 0.0
     log = None if checkpoint is None else StatesLog.fresh(checkpoint, m + k)
     if resume and checkpoint is not None and Path(checkpoint).exists():
-        state, log, elapsed = _resumed(checkpoint, fp, params, log)
+        state, log, elapsed = _resumed(checkpoint, fp, params, log, lambda: fingerprint_format2(
+            structure, params, b0, s0, cases, stimulus, cycles))
 
     timer = Timer(elapsed)
     bar = Progress(params.max_iterations, max(state.solved - 1, 0), desc, progress)
@@ -130,4 +127,4 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
             saving.close(state)
     n = state.solved
     return _make_result(params, state.rows, state.bar_sections[:n], state.shell_sections[:n], state.strain,
-                        state.converged, bar_lengths(structure), shell_areas(structure))
+                        state.converged, trabecular_lengths(structure), shell_areas(structure))

@@ -16,13 +16,14 @@ composes them.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import FemurbookError
 from .mechanostat import AdaptationParameters, convergence, update_bar_radius, update_shell_thickness
-from .record import _record, _set_radius, _stimulus, bar_lengths, response, shell_areas, trabeculae
+from ..fe.elements import KINDS
+from .record import _record, _set_radius, _stimulus, response, shell_areas, trabecular_lengths, trabeculae
 from .stimulus import combine_strains
 
 
@@ -83,8 +84,8 @@ def solve_cases(cases, stimulus: str = "max", cycles=None):
 
     def solve(structure):
         rs = structure.solve_cases(cases)
-        r = replace(rs[0], **{f: combine_strains([getattr(x, f) for x in rs], stimulus, cycles)
-                              for f in ("bar_strain", "shell_strain", "beam_strain")})
+        r = rs[0].with_strains({kind: combine_strains([x.blocks[kind]["strain"] for x in rs], stimulus, cycles)
+                                for kind, cls in KINDS.items() if cls.adapted})
         return r, response(cases, rs)
 
     return solve
@@ -108,7 +109,7 @@ def step(structure, params: AdaptationParameters, state: State, solve=solve_load
     if i:                                                           # the paper's test, state i-1 -> i
         radius_before, thickness_before = state.sizes(i - 1, params)
         test = convergence(radius_before, radius, thickness_before, thickness, params)
-    row = _record(i, result, radius, thickness, test, bar_lengths(structure), shell_areas(structure), params, kind)
+    row = _record(i, result, radius, thickness, test, trabecular_lengths(structure), shell_areas(structure), params, kind)
     row.update(row_response)
     state.rows.append(row)
     state.strain, state.converged = strain, bool(row["converged"])

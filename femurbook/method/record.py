@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CheckpointError, FemurbookError
+from ..fe.elements import KINDS
+from ..fe.geometry import bar_vectors
 from ..io import atomic_write
 from .mechanostat import PAPER, AdaptationParameters, bar_area, convergence, effective_bars, effective_sections
 
@@ -52,20 +54,19 @@ def trabeculae(structure) -> str:
 
 
 def _set_radius(structure, kind: str, radius) -> None:
-    if kind == "beams":
-        structure.set_beam_radius(radius)
-    else:
-        structure.set_bar_area(bar_area(radius))
+    """Size the trabecular ``kind`` by its radii (mm): its size is the area π r² (bars) or the radius (beams)."""
+    structure.set_size(kind, bar_area(radius) if KINDS[kind].values[0] == "area" else radius)
 
 
 def _stimulus(result, kind: str) -> np.ndarray:
-    """Bars: axial strain. Beams: largest surface strain, |ε_axial| + r·|κ| (signed as the axial strain)."""
-    return result.beam_strain if kind == "beams" else result.bar_strain
+    """The stimulus strain of ``kind``'s elements: a bar's axial strain, a beam's largest surface
+    strain |ε_axial| + r·|κ| (signed as the axial strain)."""
+    return result.blocks[kind]["strain"]
 
 
-def bar_lengths(structure) -> np.ndarray:
+def trabecular_lengths(structure) -> np.ndarray:
     """Length (mm) of every trabecular element (bar, or beam if the structure has beams)."""
-    return structure.beam_length if trabeculae(structure) == "beams" else structure.bar_length
+    return bar_vectors(structure.nodes, structure.blocks[trabeculae(structure)].conn)[1]
 
 
 def shell_areas(structure) -> np.ndarray:
