@@ -102,7 +102,7 @@ G = {
 }
 RULES = [
     (r"x__record$|x__percentiles$|x__stimulus$|x_trabecular_volume$|x_cortical_volume$", "history_row"),
-    (r"x_trabeculae$|x__set_radius$|x_bar_lengths$|x_shell_areas$", "trabecular_kind"),
+    (r"x_trabeculae$|x__set_radius$|x_trabecular_lengths$|x_shell_areas$", "trabecular_kind"),
     (r"x__result_arrays$|x__result_from_arrays$|x__read_npz$|Resultǁ|x_history_csv$|x__make_result$|x__atomic_savez$", "files"),
     (r"update_shell_thickness$", "shell_update"),
     (r"AdaptationParametersǁ|x__fraction$|regeneration", "parameters"),

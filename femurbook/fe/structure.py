@@ -52,8 +52,6 @@ MAX_LOAD = 1e15
 MAX_DISPLACEMENT_RATIO = 1e6
 #: units of the block values a too-large displacement names (Poisson's ratios are left out)
 UNITS = {"area": "mm²", "thickness": "mm", "radius": "mm", "E": "MPa"}
-#: the attribute holding each element kind's size (what ``set_size`` changes)
-SIZE_OF = {name: f"{cls.element}_{cls.values[0]}" for name, cls in KINDS.items()}
 
 
 def node_scale(asm: _assembly.Assembly, diag: np.ndarray) -> np.ndarray:

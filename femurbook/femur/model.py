@@ -72,7 +72,9 @@ E, NU = E_BONE, NU_BONE   # MPa; the paper's bone (femurbook.fe.material)
 class FemurModel:
     """The base structural model as plain arrays (mm, N, MPa), femur frame.
 
-    nodes (n, 3); bars (m, 2); shells (k, 3); bar_radius (m,); shell_thickness (k,);
+    nodes (n, 3); bars (m, 2), the trabecular network's node pairs (the paper's bars; a
+    structure built with ``trabeculae="beams"`` makes them beams), with bar_radius (m,);
+    shells (k, 3) with shell_thickness (k,);
     fixed (node ids, all DOFs); load_nodes (p,) with load_forces (p, 3) N;
     landmarks (dict, femur frame, mm and degrees); tets (t, 4) of the volume mesh;
     load_groups {name: node ids} (Table 1 loads); info (dict of mesh figures).
