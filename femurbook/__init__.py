@@ -7,6 +7,6 @@ biomechanics of the femur*).
 from .errors import FactorisationError, FemurbookError, GeometryError, MechanismError, ParameterError
 from .fe.structure import Result, Structure
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"
 __all__ = ["Structure", "Result", "FemurbookError", "MechanismError", "GeometryError", "ParameterError",
            "FactorisationError"]

@@ -5,7 +5,6 @@ Every expected value here comes from a closed form or exact rational arithmetic
 """
 import math
 from fractions import Fraction
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -99,10 +98,15 @@ def test_residual_bound_is_the_tolerance_on_a_well_conditioned_chain():
 
 
 # ------------------------------------------------------------------ one history row by hand
-def fake_result(bar_strain, shell_strain, displacement, rotation):
-    return SimpleNamespace(bar_strain=np.asarray(bar_strain, float), shell_strain=np.asarray(shell_strain, float),
-                           displacement=np.asarray(displacement, float), rotation=np.asarray(rotation, float),
-                           residual=2e-15, residual_bound=1e-13, timings={"assembly": 0.5})
+def fake_result(bar_strain, shell_strain, displacement, rotation, beam_strain=()):
+    """A Result with these strains as its kinds' stimuli (no solve behind it)."""
+    from femurbook.fe.result import Result
+
+    r = Result(displacement=np.asarray(displacement, float), rotation=np.asarray(rotation, float),
+               reactions=np.zeros((len(displacement), 6)), residual=2e-15, residual_bound=1e-13,
+               timings={"assembly": 0.5})
+    return r.with_strains({"bars": np.asarray(bar_strain, float), "shells": np.asarray(shell_strain, float),
+                           "beams": np.asarray(beam_strain, float)})
 
 
 def history_row(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, kind="bars"):
@@ -393,8 +397,7 @@ def test_history_row_without_bars_or_without_shells():
 
 
 def test_history_row_of_beams_reads_the_beam_stimulus():
-    r = fake_result(np.zeros(0), np.zeros(0), np.ones((2, 3)), np.zeros((2, 3)))
-    r.beam_strain = np.array([-2e-3, 1e-3])
+    r = fake_result(np.zeros(0), np.zeros(0), np.ones((2, 3)), np.zeros((2, 3)), beam_strain=[-2e-3, 1e-3])
     row = history_row(0, r, np.array([0.1, 0.1]), np.zeros(0), None, None, np.ones(2), np.zeros(0), np.zeros((2, 6)),
                   PAPER, kind="beams")
     assert row["bar_strain_max"] == 2e-3 and row["bar_strain_p50"] == pytest.approx(1.5e-3, rel=1e-12)

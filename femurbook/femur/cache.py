@@ -28,6 +28,7 @@ MODEL_SOURCES = (
     "femurbook.femur.loads",
     "femurbook.method.network",
     "femurbook.fe.geometry",
+    "femurbook.hashing",
 )
 
 
