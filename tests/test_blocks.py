@@ -1,5 +1,5 @@
 """Element kinds as blocks: a Structure and a Result hold one block per kind of the registry,
-the old attribute names are views of them, and named arrays are hashed by one recipe.
+the attributes ``bars``, ``bar_area``, ``bar_strain`` and the rest are views of them, and named arrays are hashed by one recipe.
 
 Expected values are written out here: the SHA-256 recipe by hand with hashlib, strains of a
 bar from ε = P/(E·A), and the shipped models' own stored hashes (written when they were made).
@@ -37,6 +37,18 @@ def test_named_arrays_by_hand():
     assert named_arrays_sha256([("a", a.astype(np.int64)), ("b", b)]) != expect
     assert named_arrays_sha256([("a", a.reshape(3, 2)), ("b", b)]) != expect
     assert named_arrays_sha256([("b", b), ("a", a)]) != expect
+
+
+def test_one_array_fed_into_a_hash_keeps_its_dtype_unless_asked():
+    from femurbook.hashing import update
+
+    a = np.arange(3, dtype=np.int32)
+    h = hashlib.sha256()
+    update(h, "a", a)
+    assert h.hexdigest() == hashlib.sha256(b"a|<i4|(3,)|" + a.tobytes()).hexdigest()
+    h = hashlib.sha256()
+    update(h, "a", a, canonical=True)
+    assert h.hexdigest() == hashlib.sha256(b"a|<i8|(3,)|" + a.astype("<i8").tobytes()).hexdigest()
 
 
 def test_canonical_arrays_hash_alike_whatever_their_width_or_byte_order():
@@ -139,6 +151,12 @@ def test_a_result_holds_one_block_per_kind():
     other = r.with_strains({"bars": np.array([7.0])})
     assert other.bar_strain.tolist() == [7.0] and other.bar_force is r.bar_force
     assert other.shell_strain is r.shell_strain and r.bar_strain[0] != 7.0
+    with pytest.raises(FemurbookError, match=r"^no element kind 'bar'; the kinds are bars, shells, beams, solids$"):
+        r.with_strains({"bar": np.array([7.0])})
+    with pytest.raises(FemurbookError, match=r"^the bars' strains must have shape \(1,\), got \(2,\)$"):
+        r.with_strains({"bars": np.array([7.0, 8.0])})
+    r.bar_force = np.array([3.0])  # an attribute set writes its block
+    assert r.blocks["bars"]["force"].tolist() == [3.0]
 
 
 def test_fingerprints_tell_the_blocks_apart():

@@ -2,7 +2,7 @@
 
 Each kept checkpoint holds the first iteration of a small run (tests/_format2_structures.py).
 Resumed here, the run must end exactly where an uninterrupted run of this femurbook ends, and
-continue in the current format; a checkpoint of another model must still be refused.
+continue in the current format; a checkpoint of another model is refused.
 """
 from __future__ import annotations
 
@@ -58,6 +58,25 @@ def test_a_format_2_checkpoint_of_another_model_is_refused(name, tmp_path):
                                               "it was left untouched$"):
         adapt(s, PAPER, checkpoint=ck, resume=True, progress=False, **kwargs())
     assert ck.read_bytes() == before
+
+
+def test_reading_a_format_2_checkpoint_checks_its_own_fingerprint(tmp_path):
+    from femurbook.method.checkpoint import fingerprint_format2, model_fingerprint, read_checkpoint
+
+    make, kwargs = runs.RUNS["beam-pair"]
+    ck = _copy("beam-pair", tmp_path)
+    res = read_checkpoint(ck)  # read without a check
+    b0, s0 = res.bar_sections[0], res.shell_sections[0]
+    fp = model_fingerprint(make(), PAPER, b0, s0)
+    with pytest.raises(CheckpointError, match=r"is of femurbook-adaptation-checkpoint-2, which carries the "
+                                              r"fingerprint of femurbook.method.checkpoint.fingerprint_format2: "
+                                              r"give it as format2_fingerprint$"):
+        read_checkpoint(ck, fp)
+    old = fingerprint_format2(make(), PAPER, b0, s0)
+    assert read_checkpoint(ck, fp, old).iterations == runs.ITERATIONS
+    assert read_checkpoint(ck, fp, lambda: old).iterations == runs.ITERATIONS
+    with pytest.raises(CheckpointError, match="written for a different model"):
+        read_checkpoint(ck, fp, fp)
 
 
 def test_the_current_format_needs_the_current_fingerprint(tmp_path):

@@ -105,8 +105,9 @@ def fake_result(bar_strain, shell_strain, displacement, rotation, beam_strain=()
     r = Result(displacement=np.asarray(displacement, float), rotation=np.asarray(rotation, float),
                reactions=np.zeros((len(displacement), 6)), residual=2e-15, residual_bound=1e-13,
                timings={"assembly": 0.5})
-    return r.with_strains({"bars": np.asarray(bar_strain, float), "shells": np.asarray(shell_strain, float),
-                           "beams": np.asarray(beam_strain, float)})
+    r.bar_strain, r.shell_strain = np.asarray(bar_strain, float), np.asarray(shell_strain, float)
+    r.beam_strain = np.asarray(beam_strain, float)
+    return r
 
 
 def history_row(i, r, radius, thickness, prev_radius, prev_thickness, lengths, areas, loads, params, kind="bars"):

@@ -62,13 +62,25 @@ class Result:
     def with_strains(self, strains: dict) -> "Result":
         """A copy whose kinds in ``strains`` ({kind: array}) have that ``strain`` instead (their
         other fields kept): how several load cases' stimuli become one result."""
+        unknown = sorted(set(strains) - set(self.blocks))
+        if unknown:
+            raise FemurbookError(f"no element kind {unknown[0]!r}; the kinds are {', '.join(self.blocks)}")
+        for kind, e in strains.items():
+            if np.shape(e) != np.shape(self.blocks[kind]["strain"]):
+                raise FemurbookError(f"the {kind}' strains must have shape {np.shape(self.blocks[kind]['strain'])}, "
+                                     f"got {np.shape(e)}")
         blocks = {kind: dict(fields, **({"strain": strains[kind]} if kind in strains else {}))
                   for kind, fields in self.blocks.items()}
         return replace(self, blocks=blocks)
 
 
 def _field(kind: str, name: str) -> property:
-    return property(lambda r: r.blocks[kind][name], doc=f"{name.replace('_', ' ')} of the {kind} (see Result)")
+    def get(r):
+        return r.blocks[kind][name]
+
+    def put(r, value):
+        r.blocks[kind][name] = value
+    return property(get, put, doc=f"{name.replace('_', ' ')} of the {kind} (see Result)")
 
 
 for _kind, _cls in KINDS.items():  # the attributes bar_strain, bar_force, shell_strain, ...

@@ -15,9 +15,9 @@ attributes ``bars``, ``bar_area``, ``bar_E``, ``shells``, ``shell_thickness`` an
 
 Nodes touched by a shell or a beam carry six DOFs (ux uy uz rx ry rz, shared where they
 meet); nodes of bars or solids only carry three (two in a plane structure). The sparsity
-pattern is built once; ``set_bar_area``, ``set_shell_thickness`` and ``set_beam_radius`` only
-recompute the values (a bar's stiffness is linear in A, a shell's t·K_m + t³·K_b, a beam's
-E·A·K_a + E·I·K_f, a solid's E·K_unit).
+pattern is built once; ``set_size`` (and ``set_bar_area``, ``set_shell_thickness``,
+``set_beam_radius``) only recompute the values (a bar's stiffness is linear in A, a shell's
+t·K_m + t³·K_b, a beam's E·A·K_a + E·I·K_f, a solid's E·K_unit).
 """
 from __future__ import annotations
 

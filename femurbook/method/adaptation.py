@@ -51,9 +51,10 @@ __all__ = ["adapt", "AdaptationResult", "CheckpointError", "CHECKPOINT_FORMAT", 
            "trabecular_lengths", "trabeculae", "trabecular_volume"]
 
 
-def _resumed(checkpoint, fingerprint: str, params: AdaptationParameters, log, fingerprint_before=None):
-    """The state, states log and elapsed wall time (s) of the run checkpointed in ``checkpoint``."""
-    prev, prev_log = _read_checkpoint(checkpoint, fingerprint, fingerprint_before)
+def _resumed(checkpoint, fingerprint: str, params: AdaptationParameters, log, format2_fingerprint=None):
+    """The state, states log and elapsed wall time (s) of the run checkpointed in ``checkpoint``
+    (``format2_fingerprint``: a function giving the run's fingerprint of checkpoint format 2)."""
+    prev, prev_log = _read_checkpoint(checkpoint, fingerprint, format2_fingerprint)
     rows = [prev.row(i) for i in range(len(prev.history["iteration"]))]
     state = State(list(prev.bar_sections), list(prev.shell_sections), rows, (prev.bar_strain, prev.shell_strain),
                   prev.converged)

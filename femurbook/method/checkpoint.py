@@ -117,22 +117,28 @@ def _write_checkpoint(path, fingerprint, log: StatesLog, params, rows, states_b,
     log.remove_other()
 
 
-def read_checkpoint(path, fingerprint: str | None = None) -> AdaptationResult:
-    """Load a checkpoint; with ``fingerprint``, refuse one written for another model or parameters."""
-    return _read_checkpoint(path, fingerprint)[0]
+def read_checkpoint(path, fingerprint: str | None = None, format2_fingerprint=None) -> AdaptationResult:
+    """Load a checkpoint; with ``fingerprint`` (:func:`model_fingerprint`), refuse one written for
+    another model or parameters. A checkpoint of format 1 or 2 carries the run's
+    :func:`fingerprint_format2`: give it as ``format2_fingerprint`` (a string, or a function
+    returning it) to check one of those."""
+    return _read_checkpoint(path, fingerprint, format2_fingerprint)[0]
 
 
-def _read_checkpoint(path, fingerprint: str | None = None, fingerprint_before=None
+def _read_checkpoint(path, fingerprint: str | None = None, format2_fingerprint=None
                      ) -> tuple[AdaptationResult, StatesLog | None]:
     """The checkpoint's result and its states log (None for the one-file format).
-    ``fingerprint_before``: a function giving the run's :func:`fingerprint_format2`, which a
-    checkpoint of format 1 or 2 must carry (``fingerprint`` when not given)."""
+    ``format2_fingerprint``: the run's :func:`fingerprint_format2` (or a function giving it),
+    which a checkpoint of format 1 or 2 must carry."""
     data = _read_npz(path)
     fmt = str(data.get("format", ""))
     if fmt not in CHECKPOINT_FORMATS_READ:
         raise CheckpointError(f"{path} is not a femurbook adaptation checkpoint")
-    if fingerprint is not None and fmt != CHECKPOINT_FORMAT and fingerprint_before is not None:
-        fingerprint = fingerprint_before()
+    if fingerprint is not None and fmt != CHECKPOINT_FORMAT:
+        if format2_fingerprint is None:
+            raise CheckpointError(f"checkpoint {path} is of {fmt}, which carries the fingerprint of "
+                                  "femurbook.method.checkpoint.fingerprint_format2: give it as format2_fingerprint")
+        fingerprint = format2_fingerprint() if callable(format2_fingerprint) else format2_fingerprint
     if fingerprint is not None and str(data["fingerprint"]) != fingerprint:
         raise CheckpointError(
             f"checkpoint {path} was written for a different model or different parameters; "
