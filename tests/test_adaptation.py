@@ -291,6 +291,7 @@ def test_a_one_file_checkpoint_of_the_earlier_format_resumes(tmp_path):
     arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=fingerprint)
     np.savez(ck, **arrays)
     (tmp_path / "run.sections-a.bin").unlink()
+    assert _read_checkpoint(ck)[1] is None  # one file: no states log
     resumed = adapt(_cantilever(), PAPER, checkpoint=ck, resume=True, progress=False)
     _same(adapt(_cantilever(), PAPER, progress=False), resumed)
     with np.load(ck) as z:

@@ -187,3 +187,75 @@ def test_fingerprints_tell_the_blocks_apart():
         assert model_fingerprint(s, PAPER, b0, s0) != base
     assert json.loads(json.dumps(tripod().formulation())) == {"dim": 3, "membrane": "opt", "bending": "dkt",
                                                                "bars": 3, "shells": 1}
+
+
+def test_a_shear_flexible_shell_set_recovers_with_its_own_formulation():
+    """ShellSet.recover hands the kernel its membrane, bending and ν: with DKMT bending and a
+    general displacement its fields equal the kernel's called with them, and differ from DKT's."""
+    from femurbook.fe import shells
+    from femurbook.fe.elements import ShellSet
+
+    nodes = np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10.0, 0], [10.0, 10.0, 1.0]])
+    conn = np.array([[0, 1, 2], [1, 3, 2]])
+    t = np.array([0.8, 1.2])
+    u = np.random.default_rng(7).normal(size=(2, 18)) * 1e-3
+    ss = ShellSet(nodes, conn, 1000.0, 0.3, t, "cst", "dkmt")
+    rec = ss.recover(t, u)
+    ref = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkmt", nu=0.3)
+    np.testing.assert_array_equal(rec["strain"], ref["max_abs_principal"])
+    np.testing.assert_array_equal(rec["surface_strain"]["top"], ref["top"])
+    dkt = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkt", nu=0.3)
+    assert not np.allclose(rec["strain"], dkt["max_abs_principal"])
+    other_nu = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkmt", nu=0.0)
+    assert not np.allclose(rec["surface_strain"]["top"], other_nu["top"])
+    np.testing.assert_array_equal(ss.recover(t, u)["strain"], rec["strain"])  # the kept geometry: the same
+
+
+def test_set_size_refuses_a_kind_that_is_not_a_name():
+    s = Structure(np.array([[0.0, 0, 0], [20.0, 0, 0]]))
+    s.add_bars([[0, 1]], area=1.0)
+    with pytest.raises(FemurbookError, match=r"^no element kind \['bars'\]; the kinds are bars, shells, beams, solids$"):
+        s.set_size(["bars"], 1.0)
+
+
+def test_a_run_stores_the_fingerprint_of_its_cases_and_stimulus(tmp_path):
+    """A shells-only run under two load cases with the daily stimulus: the checkpoint holds the
+    fingerprint of the structure, no bar sections (int16, empty), the cases as floats (given here
+    as integers), "daily" and the cycles."""
+    from femurbook.method.adaptation import adapt
+    from femurbook.method.checkpoint import model_fingerprint
+    from femurbook.method.mechanostat import PAPER
+
+    s = Structure(np.array([[0.0, 0, 0], [20.0, 0, 0], [0.0, 20.0, 0], [20.0, 20.0, 0]]))
+    s.add_shells([[0, 1, 2], [1, 3, 2]], 1.0)
+    s.fix([0, 2])
+    cases = np.zeros((2, 4, 6), dtype=np.int64)
+    cases[0, 3, 0], cases[1, 1, 0] = 100, 50
+    ck = tmp_path / "ck.npz"
+    adapt(s, PAPER.replace(max_iterations=1), checkpoint=ck, progress=False, cases=cases, stimulus="daily",
+          cycles=[10, 20])
+    s0 = PAPER.shell_thickness.section_index(np.full(2, PAPER.initial_shell_thickness))
+    expect = model_fingerprint(s, PAPER, np.zeros(0, np.int16), s0, cases.astype(float), "daily", [10.0, 20.0])
+    with np.load(ck) as z:
+        assert str(z["fingerprint"]) == expect
+    assert model_fingerprint(s, PAPER, np.zeros(0, np.int16), s0, cases) == model_fingerprint(
+        s, PAPER, np.zeros(0, np.int16), s0, cases.astype(float), "max", None)
+    assert model_fingerprint(s, PAPER, np.zeros(0, np.int16), s0, cases.astype(float), "max") != expect
+
+
+def test_block_attributes_can_be_set_and_say_what_they_hold():
+    """Setting ``s.bar_E`` writes the block: a bar of E = 2000 instead of 1000 MPa strains half as
+    much under the same 10 N (ε = P/(E A), A = 2 mm²)."""
+    from femurbook.fe.result import Result
+
+    s = Structure(np.array([[0.0, 0, 0], [20.0, 0, 0]]))
+    s.add_bars([[0, 1]], area=2.0, E=1000.0)
+    s.fix([0])
+    s.fix([1], "y z")
+    s.add_load([1], [10.0, 0, 0])
+    s.bar_E = np.array([2000.0])
+    assert s.blocks["bars"].values["E"].tolist() == [2000.0]
+    assert s.solve().bar_strain == pytest.approx([10.0 / (2000.0 * 2.0)], rel=1e-12)
+    assert Structure.bars.__doc__ == "(ne, nodes) node numbers of the bars"
+    assert Structure.shell_thickness.__doc__ == "(ne,) thickness of the shells"
+    assert Result.shell_membrane_strain.__doc__ == "membrane strain of the shells (see Result)"

@@ -239,6 +239,7 @@ def test_fingerprint_format2_by_hand():
     h = hashlib.sha256(fp.encode() + cases.tobytes() + str(cases.shape).encode())
     h.update(json.dumps(["max", None]).encode())
     assert fingerprint_format2(s, p, b0, s0, cases) == h.hexdigest()
+    assert fingerprint_format2(s, p, b0, s0, cases.astype(np.int64).tolist()) == h.hexdigest()  # as floats
     sb = Structure(s.nodes)
     sb.add_beams([[0, 1], [1, 3]], radius=0.2, E=15000.0, nu=0.25)
     sb.add_shells([[0, 1, 2]], 1.0)

@@ -107,11 +107,10 @@ def adapt(structure, params: AdaptationParameters = PAPER, bar_radius=None, shel
     s0 = params.shell_thickness.section_index(t0) if k else np.zeros(0, np.int16)
     solve = solve_loads
     if cases is not None:  # the cases and their combination are part of what determines the run
-        cases = np.asarray(cases, float)
         solve = solve_cases(cases, stimulus, cycles)
     fp = model_fingerprint(structure, params, b0, s0, cases, stimulus, cycles)
 
-    state, elapsed = State([b0], [s0], [], (np.zeros(m), np.zeros(k))), 0.0
+    state, elapsed = State([b0], [s0]), 0.0
     log = None if checkpoint is None else StatesLog.fresh(checkpoint, m + k)
     if resume and checkpoint is not None and Path(checkpoint).exists():
         state, log, elapsed = _resumed(checkpoint, fp, params, log, lambda: fingerprint_format2(
