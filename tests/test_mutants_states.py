@@ -145,6 +145,18 @@ def _text(d):
     return np.frombuffer(json.dumps(d, sort_keys=True).encode(), dtype=np.uint8)
 
 
+def corner_frame():
+    """Three bars along the edges of a 10 mm corner, one shell on its base, fixed at the origin."""
+    from femurbook.fe.structure import Structure
+
+    s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10, 0], [0.0, 0, 10]]))
+    s.add_bars([[0, 1], [1, 2], [2, 3]], 1.5, E=18000.0)
+    s.add_shells([[0, 1, 2]], 1.0, E=17000.0, nu=0.3)
+    s.fix([0], "all")
+    s.add_load([3], [0.0, 0.0, -100.0])
+    return s
+
+
 def test_model_fingerprint_by_hand():
     """Nodes, supports, loads, each block present (connectivity, then its values without the size of
     a kind the run re-sizes), the formulation, the parameters without max_iterations, the start
@@ -153,11 +165,7 @@ def test_model_fingerprint_by_hand():
     from femurbook.method.checkpoint import model_fingerprint
     from femurbook.method.mechanostat import AdaptationParameters
 
-    s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10, 0], [0.0, 0, 10]]))
-    s.add_bars([[0, 1], [1, 2], [2, 3]], 1.5, E=18000.0)
-    s.add_shells([[0, 1, 2]], 1.0, E=17000.0, nu=0.3)
-    s.fix([0], "all")
-    s.add_load([3], [0.0, 0.0, -100.0])
+    s = corner_frame()
     p = AdaptationParameters()
     d = {k: v for k, v in p.to_dict().items() if k != "max_iterations"}
     b0, s0 = np.array([3, 4, 5], np.int16), np.array([2], np.int16)
@@ -224,11 +232,7 @@ def test_fingerprint_format2_by_hand():
     from femurbook.method.checkpoint import fingerprint_format2
     from femurbook.method.mechanostat import AdaptationParameters
 
-    s = Structure(np.array([[0.0, 0, 0], [10.0, 0, 0], [0.0, 10, 0], [0.0, 0, 10]]))
-    s.add_bars([[0, 1], [1, 2], [2, 3]], 1.5, E=18000.0)
-    s.add_shells([[0, 1, 2]], 1.0, E=17000.0, nu=0.3)
-    s.fix([0], "all")
-    s.add_load([3], [0.0, 0.0, -100.0])
+    s = corner_frame()
     p = AdaptationParameters()
     b0, s0 = np.array([3, 4, 5], np.int16), np.array([2], np.int16)
     parts = (s.nodes, s.bars, s.shells, s.loads, s.supports, s.bar_E, s.shell_E, s.shell_nu, b0, s0)
@@ -260,17 +264,11 @@ def test_fingerprint_format2_by_hand():
 # ------------------------------------------------------------------ a checkpoint written and read back
 def shelled_tripod(tmp_path, iterations=2):
     """The tripod of tests/test_mutants_method.py with a shell on its fixed base: 3 bars, 1 shell."""
-    from femurbook import Structure
+    from _format2_structures import tripod
     from femurbook.method.adaptation import adapt
     from femurbook.method.mechanostat import PAPER
 
-    th = np.radians([0, 120, 240])
-    nodes = np.vstack([[0, 0, 40.0], np.column_stack([40 * np.cos(th), 40 * np.sin(th), np.zeros(3)])])
-    s = Structure(nodes)
-    s.add_bars([[0, 1], [0, 2], [0, 3]], area=np.pi * 0.01)
-    s.add_shells([[1, 2, 3]], 1.0)
-    s.fix([1, 2, 3])
-    s.add_load([0], [0.0, 0.0, -30.0])
+    s = tripod()
     ck = tmp_path / "ck.npz"
     res = adapt(s, PAPER.replace(max_iterations=iterations), checkpoint=ck, progress=False)
     return ck, res
