@@ -199,14 +199,14 @@ def test_a_shear_flexible_shell_set_recovers_with_its_own_formulation():
     conn = np.array([[0, 1, 2], [1, 3, 2]])
     t = np.array([0.8, 1.2])
     u = np.random.default_rng(7).normal(size=(2, 18)) * 1e-3
-    ss = ShellSet(nodes, conn, 1000.0, 0.3, t, "cst", "dkmt")
+    ss = ShellSet(nodes, conn, 1000.0, 0.2, t, "cst", "dkmt")
     rec = ss.recover(t, u)
-    ref = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkmt", nu=0.3)
+    ref = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkmt", nu=0.2)
     np.testing.assert_array_equal(rec["strain"], ref["max_abs_principal"])
     np.testing.assert_array_equal(rec["surface_strain"]["top"], ref["top"])
-    dkt = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkt", nu=0.3)
+    dkt = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkt", nu=0.2)
     assert not np.allclose(rec["strain"], dkt["max_abs_principal"])
-    other_nu = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkmt", nu=0.0)
+    other_nu = shells.surface_strains(nodes[conn], t, u, "cst", bending="dkmt", nu=0.3)  # the kernel's default
     assert not np.allclose(rec["surface_strain"]["top"], other_nu["top"])
     np.testing.assert_array_equal(ss.recover(t, u)["strain"], rec["strain"])  # the kept geometry: the same
 
@@ -259,3 +259,16 @@ def test_block_attributes_can_be_set_and_say_what_they_hold():
     assert Structure.bars.__doc__ == "(ne, nodes) node numbers of the bars"
     assert Structure.shell_thickness.__doc__ == "(ne,) thickness of the shells"
     assert Result.shell_membrane_strain.__doc__ == "membrane strain of the shells (see Result)"
+
+
+def test_a_displacement_of_exactly_the_limit_is_still_an_answer():
+    """The limit is 1e6 times the structure's size (here 20 mm): a displacement of exactly that is
+    accepted, one ulp more is refused, naming the bars' smallest area and E."""
+    from femurbook.fe.structure import MAX_DISPLACEMENT_RATIO
+
+    s = Structure(np.array([[0.0, 0, 0], [20.0, 0, 0]]))
+    s.add_bars([[0, 1]], area=2.0, E=1000.0)
+    limit = MAX_DISPLACEMENT_RATIO * 20.0
+    s._check_displacement(np.array([[0.0, 0, 0], [limit, 0, 0]]))
+    with pytest.raises(FemurbookError, match=r"at node 1, .* \(smallest: bar area 2 mm², bar E 1e\+03 MPa\)$"):
+        s._check_displacement(np.array([[0.0, 0, 0], [np.nextafter(limit, np.inf), 0, 0]]))

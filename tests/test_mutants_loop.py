@@ -579,6 +579,7 @@ def test_a_one_file_checkpoint_resumes_into_a_states_file(tmp_path):
     arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=fingerprint)
     np.savez(ck, **arrays)
     (tmp_path / "run.sections-a.bin").unlink()
+    assert _read_checkpoint(ck)[1] is None  # one file: no states log
     resumed = adapt(one_bar(), PAPER, checkpoint=ck, resume=True, progress=False)
     np.testing.assert_array_equal(resumed.bar_sections, [[0], [K1], [K1]])
     assert resumed.converged and resumed.iterations == 2

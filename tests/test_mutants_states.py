@@ -240,6 +240,7 @@ def test_fingerprint_format2_by_hand():
     fp = fingerprint_format2(s, p, b0, s0)
     assert fp == format2_by_hand(parts, (), p.to_dict(), form)
     cases = np.zeros((2, 4, 6))
+    cases[1, 3, 2] = -50.0
     h = hashlib.sha256(fp.encode() + cases.tobytes() + str(cases.shape).encode())
     h.update(json.dumps(["max", None]).encode())
     assert fingerprint_format2(s, p, b0, s0, cases) == h.hexdigest()
