@@ -1,5 +1,6 @@
 """Three small runs whose checkpoints of format 2 (femurbook 0.6) are kept in tests/data/:
-``tests/test_checkpoint_formats.py`` resumes them with this femurbook.
+``tests/test_checkpoint_formats.py`` resumes them with this femurbook. :func:`as_format1`
+rewrites a checkpoint in format 1 for the tests that resume that one.
 
 The files were written by femurbook 0.6.0 with::
 
@@ -69,6 +70,21 @@ RUNS = {
     "beam-pair": (beam_pair, dict),
     "bars-on-solid": (bars_on_solid, dict),
 }
+
+
+def as_format1(checkpoint: Path, structure: Structure, lengths) -> None:
+    """Rewrite a run's checkpoint in format 1 (every state in the ``.npz``, no states file), with
+    the fingerprint that format carries; ``lengths`` of the trabecular elements (mm)."""
+    from femurbook.method.checkpoint import _read_checkpoint, fingerprint_format2
+    from femurbook.method.record import _result_arrays
+
+    res, log = _read_checkpoint(checkpoint)
+    res.bar_length, res.shell_area = np.asarray(lengths, float), structure.shell_area
+    arrays = _result_arrays(res)
+    arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=np.array(
+        fingerprint_format2(structure, PAPER, res.bar_sections[0], res.shell_sections[0])))
+    np.savez(checkpoint, **arrays)
+    log.path.unlink()
 
 
 def write(folder: Path) -> None:

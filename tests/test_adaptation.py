@@ -279,18 +279,12 @@ def test_a_fresh_run_keeps_the_old_checkpoint_usable_until_its_own_first_write(t
 def test_a_one_file_checkpoint_of_the_earlier_format_resumes(tmp_path):
     """Checkpoints written before the states file (format 1: every state in the .npz) are read and
     resumed to the same result; the run continues in the current format."""
-    from femurbook.method.checkpoint import _read_checkpoint, fingerprint_format2
-    from femurbook.method.record import _result_arrays
+    from _format2_structures import as_format1
+    from femurbook.method.checkpoint import _read_checkpoint
 
     ck = tmp_path / "run.npz"
     adapt(_cantilever(), PAPER.replace(max_iterations=2), checkpoint=ck, progress=False)
-    res, _ = _read_checkpoint(ck)
-    fingerprint = np.array(fingerprint_format2(_cantilever(), PAPER, res.bar_sections[0], res.shell_sections[0]))
-    res.bar_length, res.shell_area = trabecular_lengths(_cantilever()), np.zeros(0)
-    arrays = _result_arrays(res)
-    arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=fingerprint)
-    np.savez(ck, **arrays)
-    (tmp_path / "run.sections-a.bin").unlink()
+    as_format1(ck, _cantilever(), trabecular_lengths(_cantilever()))
     assert _read_checkpoint(ck)[1] is None  # one file: no states log
     resumed = adapt(_cantilever(), PAPER, checkpoint=ck, resume=True, progress=False)
     _same(adapt(_cantilever(), PAPER, progress=False), resumed)

@@ -1085,11 +1085,14 @@ def test_fallback_warning_names_the_next_backend_and_the_caller(monkeypatch):
         pytest.skip("needs two backends besides SuperLU")
     a, b = BACKENDS[-3], BACKENDS[-2]
 
-    class Broken(slv._ENGINES[a]):
-        def _numeric(self, low, diag):
-            raise RuntimeError("broken")
+    def broken(name, message):
+        class Broken(slv._ENGINES[name]):
+            def _numeric(self, low, diag):
+                raise RuntimeError(message)
 
-    monkeypatch.setitem(slv._ENGINES, a, Broken)
+        monkeypatch.setitem(slv._ENGINES, name, Broken)
+
+    broken(a, "broken")
     s = slv.Solver(a)
     s.failed["superlu"] = "marked"
     assert s._chain() == [a, b]
@@ -1098,11 +1101,7 @@ def test_fallback_warning_names_the_next_backend_and_the_caller(monkeypatch):
         assert s.factorize(blocks()).name == b
     assert w[0].filename != slv.__file__  # the caller's line, not the solver's own
 
-    class Broken2(slv._ENGINES[b]):
-        def _numeric(self, low, diag):
-            raise RuntimeError("broken too")
-
-    monkeypatch.setitem(slv._ENGINES, b, Broken2)
+    broken(b, "broken too")
     s = slv.Solver(b)
     s.failed["superlu"] = "marked"
     with pytest.warns(RuntimeWarning, match=rf"^solver backend '{b}' failed \(RuntimeError: broken too\); using "

@@ -567,18 +567,12 @@ def test_a_checkpoint_of_the_start_state_alone_resumes_from_iteration_0(tmp_path
 def test_a_one_file_checkpoint_resumes_into_a_states_file(tmp_path):
     """A checkpoint of format 1 (every state in the .npz) after iteration 1 of the bar resumes to
     the uninterrupted end, and the run goes on in the current format with all three states in its states file."""
-    from femurbook.method.checkpoint import _read_checkpoint, fingerprint_format2
-    from femurbook.method.record import _result_arrays
+    from _format2_structures import as_format1
+    from femurbook.method.checkpoint import _read_checkpoint
 
     ck = tmp_path / "run.npz"
     adapt(one_bar(), PAPER.replace(max_iterations=1), checkpoint=ck, progress=False)
-    res, _ = _read_checkpoint(ck)
-    fingerprint = np.array(fingerprint_format2(one_bar(), PAPER, res.bar_sections[0], res.shell_sections[0]))
-    res.bar_length, res.shell_area = np.array([L]), np.zeros(0)
-    arrays = _result_arrays(res)
-    arrays.update(format=np.array("femurbook-adaptation-checkpoint-1"), fingerprint=fingerprint)
-    np.savez(ck, **arrays)
-    (tmp_path / "run.sections-a.bin").unlink()
+    as_format1(ck, one_bar(), [L])
     assert _read_checkpoint(ck)[1] is None  # one file: no states log
     resumed = adapt(one_bar(), PAPER, checkpoint=ck, resume=True, progress=False)
     np.testing.assert_array_equal(resumed.bar_sections, [[0], [K1], [K1]])
